@@ -350,3 +350,22 @@ def _plain_tustin(dynamic, Ts):
     import control
     Kd = control.c2d(control.tf(dynamic["num"], dynamic["den"]), Ts, "tustin")
     return Kd.num[0][0], Kd.den[0][0]
+
+
+@pytest.mark.parametrize("weight, needles", [
+    ("w1={num: [1e300], den: [1, 1]}", ("w1", "DC gain", "scale the weights")),
+    ("w1={num: [1], den: [1, 1e300]}", ("w1", "pole", "corner frequencies")),
+    ("w1={dc_gain: 1e300, crossover: 3, hf_gain: 0.5}", ("w1", "at most")),
+    ("w1={dc_gain: .nan, crossover: 3, hf_gain: 0.5}", ("w1", "dc_gain", "finite")),
+    ("w1={dc_gain: 100, crossover: 1e-20, hf_gain: 0.5}", ("w1", "crossover", "between")),
+])
+def test_weights_beyond_what_the_riccati_solvers_resolve_are_refused(model_doc, capsys, weight, needles):
+    # SB10AD stopped with an arithmetic error or a false imaginary-axis-pole message on these
+    assert_one_line_error(tune(model_doc, weight, W3_SET, code=2, capsys=capsys), *needles)
+
+
+def test_makeweight_keeps_its_corner_for_large_but_allowed_gains(model_doc):
+    from pidtune.tuning.weights import make_weight
+    num, den = make_weight(1e11, 3.0, 0.5)
+    w = 3.0j
+    assert abs(np.polyval(num, w) / np.polyval(den, w)) == pytest.approx(1.0, rel=1e-9)

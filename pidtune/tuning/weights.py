@@ -34,12 +34,17 @@ import numpy as np
 from ..errors import OptionError
 
 __all__ = ["Weight", "make_weight", "parse_weight", "parse_weights", "weighted_norm",
-           "weighted_curves", "WEIGHT_NAMES", "KS_DEFAULT"]
+           "weighted_curves", "WEIGHT_NAMES", "KS_DEFAULT", "RANGE"]
 
 WEIGHT_NAMES = ("w1", "w2", "w3")
 #: The constant weight on K S when ``w2`` is not given (D12 = 0 makes the problem singular).
 KS_DEFAULT = 1e-4
 _ON = {"w1": "S", "w2": "K S", "w3": "T"}
+#: A weight's gains and corner frequencies lie within [1/RANGE, RANGE]: the weights are compared with
+#: each other and with gamma, and beyond that span the Riccati solutions of SB10AD lose every digit
+#: (a gain of 1e300 stopped the synthesis with a SLICOT arithmetic error, a pole at 1e300 with a
+#: rank condition that named an imaginary-axis pole).
+RANGE = 1e12
 
 
 @dataclass
@@ -80,16 +85,46 @@ def make_weight(dc_gain: float, crossover: float, hf_gain: float, mag: float = 1
                 name: str = "weight") -> tuple[list[float], list[float]]:
     """``(num, den)`` of (hf s + dc a)/(s + a) with |W(j crossover)| = mag (MATLAB makeweight)."""
     d, h, m, wc = float(dc_gain), float(hf_gain), float(mag), float(crossover)
-    if not (math.isfinite(d) and math.isfinite(h) and d >= 0 and h >= 0):
-        raise OptionError(f"option {name!r}: dc_gain and hf_gain must be finite and >= 0")
-    if not (wc > 0 and math.isfinite(wc)):
-        raise OptionError(f"option {name!r}: crossover must be a frequency > 0 (rad/s)")
+    if not (math.isfinite(d) and math.isfinite(h) and 0 <= d <= RANGE and 0 <= h <= RANGE):
+        raise OptionError(f"option {name!r}: dc_gain and hf_gain must be finite, >= 0 and at most {RANGE:g}")
+    if not (1 / RANGE <= wc <= RANGE):
+        raise OptionError(f"option {name!r}: crossover must be a frequency between {1 / RANGE:g} and "
+                          f"{RANGE:g} rad/s")
     if not (min(d, h) < m < max(d, h)):
         raise OptionError(f"option {name!r}: the gain {m:g} at the crossover must lie strictly between "
                           f"dc_gain {d:g} and hf_gain {h:g} (e.g. w1={{dc_gain: 100, crossover: 3, "
                           f"hf_gain: 0.5}} on S, w3={{dc_gain: 0.5, crossover: 30, hf_gain: 10}} on T)")
-    a = wc * math.sqrt((m * m - h * h) / (d * d - m * m))
+    # a = wc sqrt((m^2 - h^2)/(d^2 - m^2)), factored so that no square overflows
+    a = wc * math.sqrt(abs(m - h)) * math.sqrt(m + h) / (math.sqrt(abs(d - m)) * math.sqrt(d + m))
     return [h, d * a] if h != 0 else [d * a], [1.0, a]
+
+
+def _number(value, key: str, name: str) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError) as exc:
+        raise OptionError(f"option {name!r}: {key} must be a number, got {value!r}") from exc
+    if isinstance(value, bool) or not math.isfinite(out):
+        raise OptionError(f"option {name!r}: {key} must be a finite number, got {value!r}")
+    return out
+
+
+def _check_range(name: str, num: list, den: list) -> None:
+    """Gains and corners of a stable weight within [1/RANGE, RANGE] (OptionError otherwise)."""
+    gains = [("DC gain", abs(num[-1] / den[-1]))]
+    if len(num) == len(den):
+        gains.append(("high-frequency gain", abs(num[0] / den[0])))
+    corners = [("pole", abs(p)) for p in (np.roots(den) if len(den) > 1 else [])]
+    corners += [("zero", abs(z)) for z in (np.roots(num) if len(num) > 1 else []) if abs(z) > 1 / RANGE]
+    for what, val in gains:
+        if not val <= RANGE:
+            raise OptionError(f"option {name!r}: its {what} {val:.3g} is beyond {RANGE:g}; scale the weights so "
+                              f"that gains lie within {1 / RANGE:g}..{RANGE:g} (the synthesis compares them with "
+                              f"each other and with gamma)")
+    for what, val in corners:
+        if not 1 / RANGE <= val <= RANGE:
+            raise OptionError(f"option {name!r}: a {what} at |s| = {val:.3g} rad/s is outside "
+                              f"{1 / RANGE:g}..{RANGE:g} rad/s; give corner frequencies within that span")
 
 
 def _numbers(value, key: str, name: str) -> list[float]:
@@ -122,9 +157,9 @@ def parse_weight(value, name: str) -> Weight | None:
         den = _numbers(value["den"], "den", name)
         given = None
     elif keys <= short and {"dc_gain", "crossover", "hf_gain"} <= keys:
-        given = {k: float(value[k]) for k in sorted(keys)}
-        num, den = make_weight(value["dc_gain"], value["crossover"], value["hf_gain"],
-                               value.get("mag", 1.0), name)
+        given = {k: _number(value[k], k, name) for k in sorted(keys)}
+        num, den = make_weight(given["dc_gain"], given["crossover"], given["hf_gain"],
+                               given.get("mag", 1.0), name)
     else:
         raise OptionError(f"option {name!r}: give num and den, or dc_gain, crossover and hf_gain "
                           f"(optionally mag); got keys {', '.join(sorted(map(str, keys)))}")
@@ -142,6 +177,7 @@ def parse_weight(value, name: str) -> Weight | None:
                 "dc_gain/crossover/hf_gain" if abs(bad) < 1e-12 else "")
         raise OptionError(f"option {name!r}: the weight has a pole at s = {complex(bad):.4g}{hint}; weights "
                           f"must be stable (their states cannot be stabilised by feedback)")
+    _check_range(name, num, den)
     return Weight(name, [float(v) for v in num], [float(v) for v in den], given)
 
 
