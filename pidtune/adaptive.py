@@ -52,6 +52,12 @@ ADAPTIVE_KEYS = {
     "gains": ("H1", "H2", "gamma_I", "Gamma"),
 }
 _WINDOW = 0.2           # the tracking and boundedness figures are over the last 20 % of the run
+_METHODS = ("LSODA", "RK45", "RK23", "DOP853", "Radau", "BDF")     # scipy.integrate.solve_ivp's
+_MAX_SAMPLES = 1_000_000    # rows of the output grid (the CSV: ~250 MB at 15 columns)
+_MIN_SAMPLES = 10           # intervals, so that the last 20 % holds a few samples
+_MAX_PERIODS = 1e5          # periods of the fastest mode (plant or reference) a run may span
+_MAX_EVALUATIONS = 500_000      # right-hand-side evaluations (example 1 needs ~7e4, example 2 fewer)
+_MAX_ENTRY = 1e12           # largest |entry| of a spec's matrix or vector: products stay far from overflow
 
 
 @dataclass
@@ -106,6 +112,9 @@ def _matrix(value, where: str, shape=None, vector: bool = False) -> np.ndarray:
         raise SpecError(f"{where}: expected a matrix (a list of rows), got an array of shape {M.shape}")
     if not np.all(np.isfinite(M)):
         raise SpecError(f"{where}: every entry must be a finite number")
+    if M.size and np.max(np.abs(M)) > _MAX_ENTRY:
+        raise SpecError(f"{where}: an entry of {np.max(np.abs(M)):.3g} is beyond {_MAX_ENTRY:g} in magnitude; "
+                        f"rescale the units")
     if shape is not None and M.shape != tuple(shape):
         raise SpecError(f"{where}: expected shape {tuple(shape)}, got {M.shape}")
     return M
@@ -179,12 +188,45 @@ def parse_adaptive(section, where: str = "adaptive") -> AdaptiveProblem:
     _check_h(H2, f"{where}.gains.H2", zero=case == "B")
     Gamma = _gammas(gains.get("Gamma", 1.0), m, f"{where}.gains.Gamma")
     horizon = _positive_number(_required(sec, "horizon", where), f"{where}.horizon")
+    _check_horizon(horizon, (A, AM), where)
     ts = _positive_number(sec.get("sample_time", horizon / 5000.0), f"{where}.sample_time")
-    solver = {"method": "LSODA", "rtol": 1e-6, "atol": 1e-9}
-    solver.update(_mapping(sec.get("solver") or {}, f"{where}.solver", ADAPTIVE_KEYS["solver"]))
+    intervals = horizon / ts
+    if not _MIN_SAMPLES <= intervals <= _MAX_SAMPLES:
+        raise SpecError(f"{where}.sample_time: {ts:g} s gives {intervals:.3g} intervals over the horizon "
+                        f"{horizon:g} s; give one between horizon/{_MAX_SAMPLES:g} ({horizon / _MAX_SAMPLES:.3g} s) "
+                        f"and horizon/{_MIN_SAMPLES} ({horizon / _MIN_SAMPLES:.3g} s)")
+    solver = _solver_settings(sec.get("solver"), f"{where}.solver")
     return AdaptiveProblem(case, A, B, C, vec["x0"], vec["d_i"], vec["d_o"], AM, BM, CM, xM0, uM, H1, H2,
                            _positive_number(gains.get("gamma_I", 1.0), f"{where}.gains.gamma_I"), Gamma,
                            horizon, ts, solver)
+
+
+def _check_horizon(horizon: float, matrices, where: str) -> None:
+    """A horizon that spans more than ``_MAX_PERIODS`` periods of the fastest mode is refused.
+
+    Any accurate integrator takes several steps per period of the fastest motion, so such a
+    run would not end in a useful time (1e12 s of a 1 rad/s reference is ~1e12 steps).
+    """
+    omega = max(float(np.max(np.abs(np.linalg.eigvals(M)))) if M.size else 0.0 for M in matrices)
+    periods = horizon * omega / (2.0 * math.pi)
+    if periods > _MAX_PERIODS:
+        raise SpecError(f"{where}.horizon: {horizon:g} s spans {periods:.3g} periods of the fastest mode "
+                        f"({omega:.4g} rad/s, of the plant or the reference model); an ODE run needs steps in "
+                        f"every one: give at most {_MAX_PERIODS * 2.0 * math.pi / omega:.4g} s")
+
+
+def _solver_settings(section, where: str) -> dict:
+    """``{method, rtol, atol}``: a solve_ivp method and positive tolerances (LSODA, 1e-6, 1e-9 by default)."""
+    sec = _mapping(section or {}, where, ADAPTIVE_KEYS["solver"])
+    method = str(sec.get("method", "LSODA"))
+    if method not in _METHODS:
+        raise SpecError(f"{where}.method: {method!r}; use one of {', '.join(_METHODS)}")
+    out = {"method": method}
+    for key, default in (("rtol", 1e-6), ("atol", 1e-9)):
+        out[key] = _positive_number(sec.get(key, default), f"{where}.{key}")
+    if out["rtol"] >= 1:
+        raise SpecError(f"{where}.rtol: {out['rtol']:g} must be below 1 (a relative tolerance, e.g. 1e-6)")
+    return out
 
 
 def _check_h(H: np.ndarray, where: str, zero: bool) -> None:
@@ -282,6 +324,10 @@ def _law(p: AdaptiveProblem):
     return rhs, signals
 
 
+class _Stopped(Exception):
+    """Raised from the right-hand side to end a run that cannot finish (its message says why)."""
+
+
 def simulate_adaptive(p: AdaptiveProblem) -> AdaptiveRun:
     """Run the adaptive loop from x(0), x_M(0), int e = 0 and the adaptive gains at 0."""
     from scipy.integrate import solve_ivp
@@ -291,14 +337,29 @@ def simulate_adaptive(p: AdaptiveProblem) -> AdaptiveRun:
     s0 = np.concatenate([p.x0, p.xM0, np.zeros(m), np.zeros(4 * m * m)])
     t = np.linspace(0.0, p.horizon, int(round(p.horizon / p.sample_time)) + 1)
     t0 = time.perf_counter()
+    calls = [0]
+
+    def checked(ti, s):
+        """The right-hand side, stopped when it overflows or the run outgrows its evaluation budget."""
+        calls[0] += 1
+        if calls[0] > _MAX_EVALUATIONS:
+            raise _Stopped(f"the integration needed more than {_MAX_EVALUATIONS:g} evaluations by t = {ti:.6g} s "
+                           f"of {p.horizon:g} s (a diverging or very stiff loop): shorten the horizon, or try "
+                           f"solver method Radau")
+        ds = rhs(ti, s)
+        if not np.all(np.isfinite(ds)):
+            raise _Stopped(f"the loop diverged: its state overflowed at t = {ti:.6g} s (check the plant, the "
+                           f"disturbances and the gains' sizes)")
+        return ds
+
     try:
-        sol = solve_ivp(rhs, (0.0, p.horizon), s0, t_eval=t, method=str(p.solver["method"]),
+        sol = solve_ivp(checked, (0.0, p.horizon), s0, t_eval=t, method=str(p.solver["method"]),
                         rtol=float(p.solver["rtol"]), atol=float(p.solver["atol"]))
     except np.linalg.LinAlgError as exc:
         raise DesignError(f"adaptive: I + K_D1 C B became singular during the run ({exc}): the derivative "
                           f"term cannot be solved for u; lower Gamma_D1") from exc
-    except ValueError as exc:
-        raise SpecError(f"adaptive.solver: {exc}") from exc
+    except _Stopped as exc:
+        raise DesignError(f"adaptive: {exc}") from None
     if not sol.success:
         raise DesignError(f"adaptive: the integration stopped at t = {sol.t[-1]:.6g} s ({sol.message})")
     rows = [signals(sol.y[:, i]) for i in range(sol.t.size)]

@@ -229,3 +229,26 @@ def test_a_missing_output_folder_is_refused_before_anything_is_written(tmp_path)
     proc = run_cli("simulate", UNSTABLE, "-o", csv, "--plot", tmp_path / "nowhere" / "a.png")
     assert_one_line_error(proc, "nowhere", "does not exist")
     assert not csv.exists()
+
+
+@pytest.mark.parametrize("change, needles", [
+    (lambda a: a.update(horizon=1e12), ("adaptive.horizon", "periods of the fastest mode")),
+    (lambda a: a.update(sample_time=1e-9), ("adaptive.sample_time", "intervals over the horizon")),
+    (lambda a: a.update(solver={"method": "Euler"}), ("adaptive.solver.method", "LSODA")),
+    (lambda a: a.update(solver={"rtol": 2}), ("adaptive.solver.rtol", "below 1")),
+    (lambda a: a["plant"]["A"][0].__setitem__(0, 1e300), ("plant.A", "rescale the units")),
+])
+def test_runs_that_cannot_finish_are_refused_before_they_start(tmp_path, capsys, change, needles):
+    proc = run_in_process(capsys, "simulate", write_spec(tmp_path, change))
+    assert_one_line_error(proc, *needles)
+
+
+@pytest.mark.slow     # ~25 s: the evaluation budget is spent before the run is stopped
+def test_a_diverging_loop_is_stopped_with_the_reason(tmp_path, capsys):
+    # huge adaptation gains on the unstable plant: the state overflows long before the horizon
+    def wild(a):
+        a["gains"].update(gamma_I=1e11, Gamma=1e11)
+        a.update(horizon=100.0)
+    proc = run_in_process(capsys, "simulate", write_spec(tmp_path, wild))
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert_one_line_error(proc, "evaluations", "Radau")
