@@ -212,3 +212,70 @@ def test_readme_manifest_example_is_valid(tmp_path):
     assert [loop.id for loop in m.loops] == ["TIC-101", "PIC-102"]
     assert m.loops[0].current["gains"]["Kp"] == 1.8 and m.loops[1].spec["tune"]["method"] == "amigo"
     assert m.loops[1].spec["identify"]["model"] == "sopdt" and m.loops[0].gates == ["margins.ms > 2.0"]
+
+
+def _unwritable_folder(tmp_path: Path) -> Path:
+    """A folder no file can be made in: mode 0555, or (as root, whom modes do not stop) /sys."""
+    import tempfile
+
+    folder = tmp_path / "readonly"
+    folder.mkdir()
+    folder.chmod(0o555)
+    for candidate in (folder, Path("/sys")):
+        try:
+            fd, name = tempfile.mkstemp(dir=candidate)
+        except OSError:
+            return candidate
+        os.close(fd)
+        os.unlink(name)
+    pytest.skip("no unwritable folder here")
+
+
+def test_read_only_output_folder_is_one_line_exit_2_before_any_loop(tmp_path, capsys):
+    """Found when the batch starts (it was found when the first loop's document came back)."""
+    folder = _unwritable_folder(tmp_path)
+    path = _manifest(tmp_path, GOOD)
+    proc = cli(capsys, "batch", path, "-o", folder, "--no-plots", "--jobs", 1)
+    assert_one_line_error(proc, str(folder), "cannot write in the output folder", "choose another -o")
+    assert "1/2" not in proc.stderr and proc.stdout == ""      # no loop ran
+    proc = cli(capsys, "batch", path, "-o", folder / "sub", "--no-plots")
+    assert_one_line_error(proc, str(folder / "sub"), "cannot create the output folder")
+    (tmp_path / "readonly").chmod(0o755)
+
+
+@pytest.mark.skipif(not hasattr(os, "openpty"), reason="needs a pseudo-terminal")
+def test_progress_bar_when_standard_error_is_a_terminal(tmp_path):
+    """pidtune batch with standard error on a terminal: the bar redrawn in place, with done,
+    failed and time left; standard output (a pipe) still gets only the summary path."""
+    import sys
+
+    from helpers import ROOT
+
+    body = yaml.safe_load(yaml.safe_dump(GOOD))
+    body["loops"].append({"id": "C", "data": "missing.csv"})
+    path = _manifest(tmp_path, body)
+    leader, follower = os.openpty()
+    try:
+        proc = subprocess.run([sys.executable, "-m", "pidtune", "batch", str(path), "-o", str(tmp_path / "out"),
+                               "--no-plots", "--jobs", "1"], cwd=ROOT, stdout=subprocess.PIPE,
+                              stderr=follower, text=True, timeout=300)
+        os.close(follower)
+        follower = None
+        chunks = []
+        while True:
+            try:
+                data = os.read(leader, 65536)
+            except OSError:            # EIO: the terminal's other end is closed and drained
+                break
+            if not data:
+                break
+            chunks.append(data)
+    finally:
+        if follower is not None:
+            os.close(follower)
+        os.close(leader)
+    err = b"".join(chunks).decode()
+    assert proc.returncode == 3, err
+    assert proc.stdout == f"{tmp_path / 'out' / 'summary.csv'}\n"
+    assert "\r" in err and "[" + "#" * 30 + "] 3/3 done, 1 failed" in err and "left" in err
+    assert "loops (100%)" not in err                      # not the line-per-tenth form
