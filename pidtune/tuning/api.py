@@ -208,7 +208,7 @@ def tune_document(doc: dict, method: str, controller: str | None = None, options
                             "pidtune identify first, or give a model by hand (structure and params)")
     ctrl = tune(model, method, controller, options, ts, relay, document=out, progress=progress)
     out["controller"] = ctrl.to_section()
-    prov = {"method": method, "controller": ctrl.type, **_recorded(dict(options if record is None else record))}
+    prov = {"method": method, "controller": ctrl.type, **_recorded(dict((options if record is None else record) or {}))}
     if ts is not None:
         prov["ts"] = ts
     return add_provenance(out, "tune", prov)
