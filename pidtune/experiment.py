@@ -139,9 +139,13 @@ class Table:
     dropped: int
     notes: list
     lines: object
-    rows: np.ndarray
+    rows: np.ndarray | None          # the frame's row of each sample (None: every row kept)
     t0: float = 0.0
     t0_iso: str | None = None
+
+    def where(self, i: int) -> str:
+        """Where sample ``i`` is in the file (``'line 27'``)."""
+        return self.lines.where(int(self.rows[i]) if self.rows is not None else int(i))
 
 
 def _norm(name: str) -> str:

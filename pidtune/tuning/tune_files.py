@@ -48,7 +48,7 @@ def read_plant_log(path: str | os.PathLike) -> PlantLog:
     tab = read_log(str(path), {role: None for role in _ROLES}, "auto", hints)
     a = tab.arrays
     return PlantLog(a["time"], a["setpoint"], a["output"], a["input"], name=tab.name,
-                    where=lambda i: tab.lines.where(int(tab.rows[i])), columns=dict(tab.columns))
+                    where=tab.where, columns=dict(tab.columns))
 
 
 def write_reference(path: str | os.PathLike, t: np.ndarray, r: np.ndarray) -> None:
