@@ -1,8 +1,9 @@
 """Model-structure selection: fit every candidate, drop the ones that are another in disguise,
 rank the rest by an information criterion or by a validation log.
 
-With N samples in the cost, p estimated parameters (``FitResult.n_free``: the dynamics not
-held at a bound, the offsets, initial states) and residual sum of squares RSS, write
+With N samples in the cost, p estimated parameters (:func:`parameter_count`: the
+structure's, the offsets and initial states, less those held at a bound) and residual sum of
+squares RSS, write
 V = max(RSS/N, s_floor^2). Then
 
     AIC = N ln V + 2 p,    BIC = N ln V + p ln N,    FPE = V (1 + p/N) / (1 - p/N)
@@ -56,9 +57,11 @@ from ..models import Model
 from .diagnostics import cancelled_pairs
 from .record import Record
 from .result import FitResult
-from .select_fit import Candidate, as_candidates, balanced_records, canonical, fit_candidates
+from .select_fit import (Candidate, as_candidates, balanced_records, canonical, fit_candidates,
+                         structure_size)
 
-__all__ = ["Selection", "select_structure", "CRITERIA", "noise_floor", "information_criteria"]
+__all__ = ["Selection", "select_structure", "CRITERIA", "noise_floor", "information_criteria",
+           "parameter_count"]
 
 CRITERIA = ("bic", "aic", "fpe", "validation")
 #: BIC margin by which an unstable candidate must win for the data to count as unstable.
@@ -166,13 +169,25 @@ def _row(cand: Candidate, res, err, floor, vrecs) -> dict:
     model = canonical(res.model)
     if model.structure != res.model.structure:
         row["structure"], row["fitted_as"] = model.structure, res.model.structure
-    row.update({"parameters": int(res.n_free), "samples": int(res.samples), "cost": float(res.cost),
+    p = parameter_count(res, cand)
+    row.update({"parameters": p, "samples": int(res.samples), "cost": float(res.cost),
                 "fit_percent": float(res.fit_percent), "converged": bool(res.converged),
                 "at_bound": list(res.at_bound),
-                **information_criteria(res.cost, res.samples, res.n_free, floor)})
+                **information_criteria(res.cost, res.samples, p, floor)})
     row["validation_fit_percent"], row["_vscore"] = _validate(res, vrecs, floor)
     row["_model"] = model
     return row
+
+
+def parameter_count(res: FitResult, cand: Candidate) -> int:
+    """Parameters a fit spent: the structure's, each record's estimated offsets and initial
+    state, less those held at a bound. Parameters held for having no effect at the start
+    (a time constant run off to 1e13) count: the structure has them, and a model that
+    degenerated into another one must not look cheaper than that one."""
+    exps = res.experiments or [{"offsets_stderr": res.offsets_stderr, "initial_state": res.initial_state}]
+    extra = sum(len(e.get("offsets_stderr") or {}) + len((e.get("initial_state") or {}).get("values", {}))
+                for e in exps)
+    return structure_size(cand.structure, cand.delay) + extra - len(res.at_bound)
 
 
 def _key(row) -> tuple:

@@ -1,0 +1,319 @@
+"""Identification from a log of a running loop: setpoint r, output y, controller output u.
+
+Two estimators (Ljung, *System Identification*, 1999, ch. 13; Forssell & Ljung,
+Automatica 35, 1999):
+
+* ``output-error`` (default): the loop r -> y is simulated with the candidate plant and the
+  known controller (:mod:`.closed_loop_sim`: limits and anti-windup, a digital controller at
+  its Ts), from the rest at the start, and the plant is fitted so that the simulated y
+  matches the log, by the core's bounded Gauss-Newton (:class:`ClosedLoopProblem` is the
+  core's :class:`~.problem.Problem` with the loop in its simulation). Only y is fitted: the
+  logged u is a function of the logged y through the known controller, so fitting both
+  would count the same noise twice. With measurement noise n the residual at the true plant
+  is S n (S the loop's sensitivity), uncorrelated with r: the estimate is consistent. Its
+  covariance is that of a least-squares fit with coloured residuals,
+  s^2 (J^T J)^-1 J^T S S^T J (J^T J)^-1, with S from the fitted loop and s^2 the noise
+  variance that gives the residual's energy through S (:func:`sandwich`): white measurement
+  noise is assumed.
+* ``direct``: the open-loop fit of u -> y from the logged u. It ignores that u is fed back
+  from the noisy y: consistent when the output noise is white at the log's rate and small
+  against the setpoint excitation, biased otherwise (coloured noise or disturbances, which
+  the controller passes into u). It needs no controller description.
+
+Before the output-error fit the controller description is checked against the log: from
+the logged r and y it must reproduce the logged u (:func:`check_controller`), else the fit
+is refused with the mismatch and the gains the log implies (wrong gains, form or units).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..controller import Controller
+from ..errors import DataError, OptionError
+from ..models import Model
+from .closed_loop_sim import LoggedLoop
+from .problem import Problem
+from .record import Record, prepare
+from .result import FitResult, build_result
+
+__all__ = ["ESTIMATORS", "ClosedLoopFit", "ClosedLoopProblem", "check_controller", "fit_closed_loop",
+           "sandwich"]
+
+ESTIMATORS = ("output-error", "direct")
+#: The controller check passes when the described controller leaves a mismatch with the
+#: logged u no larger than this multiple of the one gains fitted to the log leave, or below
+#: this fraction of the logged u's range.
+CHECK_RATIO, CHECK_FLOOR = 1.5, 0.01
+DIRECT_NOTE = ("direct estimator: the open-loop fit of u -> y treats the fed-back u as if it were "
+               "independent of the noise; it is biased when the output noise is coloured or large "
+               "against the setpoint excitation (use the closed-loop output error)")
+
+
+class ClosedLoopProblem(Problem):
+    """The core's output-error problem with the logged loop in its simulation (y only).
+
+    The gain no longer enters the output linearly (it is inside the loop), so its exact
+    Jacobian column is dropped (differences instead); the output offset keeps its column.
+    """
+
+    def __init__(self, structure: str, preps, delay: bool, u0_start, loops: list[LoggedLoop]):
+        super().__init__(structure, preps, delay, u0_start)
+        self.loops = loops
+        self.saturated = [0] * len(loops)
+        self.u_sim: list = [None] * len(loops)
+
+    def _simulate(self, j, A, B, C, D, v, L, v_pre):
+        dy, u, sat = self.loops[j].simulate(A, B, C, D, L)
+        self.saturated[j], self.u_sim[j] = sat, u
+        return dy
+
+    def linear_columns(self) -> dict:
+        cols = super().linear_columns()
+        if self.names[0] == "K" and 0 in self.free:
+            cols.pop(self.free.index(0), None)
+        return cols
+
+
+@dataclass
+class ClosedLoopFit:
+    """A closed-loop estimate: the fit, the estimator, the controller check and the loop's figures."""
+
+    fit: FitResult
+    estimator: str
+    check: dict
+    saturated: int = 0
+    notes: list = field(default_factory=list)
+    u_fit_percent: float | None = None
+
+    @property
+    def model(self) -> Model:
+        return self.fit.model
+
+    def to_section(self) -> dict:
+        """The ``model`` section with a ``closed_loop`` entry."""
+        out = self.fit.to_section()
+        out["method"] = ("closed-loop output error: the loop simulated with the known controller, y fitted"
+                         if self.estimator == "output-error" else "direct: open-loop output error of u -> y")
+        out["closed_loop"] = {"estimator": self.estimator, "controller_check": dict(self.check),
+                              "saturated_samples": self.saturated,
+                              **({"u_fit_percent": self.u_fit_percent} if self.u_fit_percent is not None else {})}
+        out["notes"] = list(dict.fromkeys(list(out.get("notes", [])) + self.notes))
+        return out
+
+
+def _implied(loop: LoggedLoop, y, u, ok: np.ndarray) -> dict:
+    """Gains fitted to the logged u (unsaturated samples): the P, I and D parts of the described
+    controller's response to the logged r and y, each scaled by least squares."""
+    ctrl = loop.ctrl
+    parts, names = [], []
+    for key in ("Kp", "Ki", "Kd"):
+        g = getattr(ctrl, key)
+        if g:
+            alone = Controller(method="check", type=ctrl.type, Kp=g if key == "Kp" else 0.0,
+                               Ki=g if key == "Ki" else 0.0, Kd=g if key == "Kd" else 0.0, Tf=ctrl.Tf,
+                               b=ctrl.b, c=ctrl.c, discrete=ctrl.discrete, extra=ctrl.extra)
+            part = LoggedLoop(np.arange(loop.n) * loop.Ts, loop.r0 + loop.dr[::loop.M], alone, 0.0)
+            parts.append(part.reproduce_u(y))
+            names.append(key)
+    if not parts:
+        return {}
+    X = np.column_stack(parts + [np.ones(loop.n)])[ok]
+    coef = np.linalg.lstsq(X, u[ok], rcond=None)[0]
+    return {n: float(c * getattr(ctrl, n)) for n, c in zip(names, coef[:-1])}
+
+
+def check_controller(loop: LoggedLoop, y, u) -> dict:
+    """Does the described controller reproduce the logged u from the logged r and y?
+
+    Returns ``{passed, rms_mismatch, rms_fitted, tolerance, implied}``; ``rms_fitted`` is the
+    mismatch left when the P, I and D gains (and an offset) are fitted to the logged u
+    instead, which is how far the noise and the log's sampling alone explain.
+    """
+    y, u = np.asarray(y, float), np.asarray(u, float)
+    rep = loop.reproduce_u(y)
+    ok = (u > loop.lo) & (u < loop.hi) if (math.isfinite(loop.lo) or math.isfinite(loop.hi)) else np.ones(u.size, bool)
+    if ok.sum() < 10:
+        raise DataError("the controller output sits at its limits for nearly the whole log: the loop "
+                        "was open (saturated); nothing to identify in closed loop")
+    first_sat = int(np.argmin(ok)) if not ok.all() else u.size
+    pre = np.zeros(u.size, bool)
+    pre[:first_sat] = True                         # before the first saturation: no windup history
+    mism = u - rep
+    if not loop.integral:
+        mism = mism - float(np.mean(mism[ok]))     # a P/PD controller's manual reset is not logged
+    implied = _implied(loop, y, u, pre if pre.sum() >= 10 else ok)
+    fitted = u - _fitted_u(loop, y, u, implied, pre if pre.sum() >= 10 else ok)
+    rms = float(np.sqrt(np.mean(mism[ok] ** 2)))
+    rms_fit = float(np.sqrt(np.mean(fitted[pre if pre.sum() >= 10 else ok] ** 2)))
+    tol = max(CHECK_RATIO * rms_fit, CHECK_FLOOR * float(np.ptp(u)))
+    return {"passed": bool(rms <= tol), "rms_mismatch": rms, "rms_fitted": rms_fit, "tolerance": tol,
+            "implied": implied, "samples": int(ok.sum())}
+
+
+def _fitted_u(loop: LoggedLoop, y, u, implied: dict, ok) -> np.ndarray:
+    ctrl = loop.ctrl
+    if not implied:
+        return np.full(u.size, float(np.mean(u)))
+    alt = Controller(method="check", type=ctrl.type, Kp=implied.get("Kp", 0.0), Ki=implied.get("Ki", 0.0),
+                     Kd=implied.get("Kd", 0.0), Tf=ctrl.Tf, b=ctrl.b, c=ctrl.c, discrete=ctrl.discrete,
+                     extra=ctrl.extra)
+    rep = LoggedLoop(np.arange(loop.n) * loop.Ts, loop.r0 + loop.dr[::loop.M], alt, 0.0).reproduce_u(y)
+    return rep + float(np.mean((u - rep)[ok]))
+
+
+def _describe_mismatch(check: dict, ctrl: Controller) -> str:
+    said = ", ".join(f"{k} = {getattr(ctrl, k):.4g}" for k in check["implied"])
+    got = ", ".join(f"{k} = {v:.4g}" for k, v in check["implied"].items())
+    return (f"the controller description does not reproduce the logged u: rms mismatch "
+            f"{check['rms_mismatch']:.4g} against {check['tolerance']:.4g} explained by the noise; the log "
+            f"implies {got} where the description says {said} (wrong gains, form or units? a derivative "
+            f"filter, setpoint weights or a sample time missing?)")
+
+
+def sandwich(problem: ClosedLoopProblem, res) -> tuple[np.ndarray, float]:
+    """Covariance of the free parameters under white measurement noise (module docstring):
+    ``(cov, s2)``, s2 the noise variance that leaves the residual's energy through S."""
+    free = ~res.held & ~res.at_bound
+    J = res.jacobian[:, free]
+    model = problem.model(res.theta)
+    A, B, C, D = model.state_space()
+    W, energy = [], []
+    at = problem.offsets_at
+    for j, loop in enumerate(problem.loops):
+        sl = slice(at[j], at[j + 1])
+        Jj = J[sl]
+        W.append(np.column_stack([loop.sensitivity(A, B, C, D, model.delay, c[::-1])[::-1]
+                                  for c in Jj.T]) if Jj.size else Jj)
+        imp = np.zeros(loop.n)
+        imp[0] = 1.0
+        s_imp = loop.sensitivity(A, B, C, D, model.delay, imp)
+        energy.append(float(s_imp @ s_imp) * loop.n)
+    # E ||S n||^2 = s^2 sum ||S||^2: the residual's energy per unit noise variance
+    gain = sum(energy) / J.shape[0]
+    W = np.vstack(W)
+    e = res.residual
+    n, p = J.shape
+    s2 = float(e @ e) / max(gain * n - p, 1)
+    Ginv = np.linalg.pinv(J.T @ J)
+    return s2 * Ginv @ (W.T @ W) @ Ginv, s2
+
+
+def _start_model(t, u, y, structure, delay, start, max_iter):
+    from . import fit_records
+    if start is not None:
+        return start, None
+    direct = fit_records([Record(t, u, y)], structure, delay, max_iter=max_iter)
+    return direct.model, direct
+
+
+def fit_closed_loop(t, r, y, u, controller: Controller | dict, structure: str = "fopdt",
+                    delay: bool = True, *, estimator: str = "output-error", limits=None,
+                    initial: str = "zero", check: bool = True, start: Model | None = None,
+                    max_iter: int = 100) -> ClosedLoopFit:
+    """Identify the plant of a running loop from its log.
+
+    Parameters
+    ----------
+    t, r, y, u : array_like
+        Time (uniform, s), setpoint, measured output and controller output of the log.
+    controller : Controller or dict
+        The controller that ran (a ``controller`` section): gains, form, filter, setpoint
+        weights, anti-windup, ``discrete: {Ts, method}`` if digital, ``limits`` unless given.
+    structure, delay
+        The plant structure (DESIGN.md §3, strictly proper) and whether L is estimated.
+    estimator : {"output-error", "direct"}
+    limits : (float, float), optional
+        Actuator limits (default the controller's ``limits``).
+    initial : {"zero"}
+        The loop at rest at the start, the integrator at the value that holds the first u.
+    check : bool
+        Refuse when the controller does not reproduce the logged u (:func:`check_controller`).
+    start : Model, optional
+        Start model (default the direct fit of the same structure).
+
+    Returns
+    -------
+    ClosedLoopFit
+    """
+    from ..simulate.loop import effective_limits
+    if estimator not in ESTIMATORS:
+        raise OptionError(f"estimator {estimator!r}: use one of {', '.join(ESTIMATORS)}")
+    if initial != "zero":
+        raise OptionError("initial='estimate' is not available for closed-loop fits: the loop is "
+                          "taken at rest at the start (crop the log to start at rest with --window)")
+    ctrl = controller if isinstance(controller, Controller) else Controller.from_section(controller)
+    t, r, y, u = (np.asarray(a, float).ravel() for a in (t, r, y, u))
+    if not (t.size == r.size == y.size == u.size):
+        raise DataError(f"t, r, y and u differ in length ({t.size}, {r.size}, {y.size}, {u.size})")
+    if np.ptp(r) == 0:
+        raise DataError("the setpoint never moves in this log: closed-loop output error needs setpoint "
+                        "changes (or use the direct estimator)")
+    lims = effective_limits(limits, ctrl)
+    if estimator == "direct":
+        from . import fit_records
+        fit = fit_records([Record(t, u, y)], structure, delay, max_iter=max_iter)
+        return ClosedLoopFit(fit, "direct", {}, notes=[DIRECT_NOTE])
+    model0, _ = _start_model(t, u, y, structure, delay, start, max_iter)
+    taus = _time_constants(model0)
+    loop = LoggedLoop(t, r, ctrl, u0=float(u[0]), limits=lims, time_constants=taus, y_first=float(y[0]))
+    chk = check_controller(loop, y, u) if check else {}
+    if check and not chk["passed"]:
+        raise DataError(_describe_mismatch(chk, ctrl))
+    rec = Record(t, u, y, u_before=loop.u0, y_before=loop.r0 if loop.integral else None)
+    prep = prepare(rec)
+    problem = ClosedLoopProblem(structure, [prep], delay, [loop.u0], [loop])
+    return _solve(problem, model0, structure, delay, max_iter, chk, y, u)
+
+
+def _time_constants(model: Model) -> list[float]:
+    poles = np.atleast_1d(model.poles())
+    return [1.0 / abs(p) for p in poles if abs(p) > 1e-12] + ([model.delay] if model.delay > 0 else [])
+
+
+def _solve(problem: ClosedLoopProblem, model0: Model, structure, delay, max_iter, chk, y, u) -> ClosedLoopFit:
+    from .fit import Fitter
+    prep = problem.preps[0]
+    fitter = Fitter(structure, [prep], delay, max_iter)
+    levels = [(prep.y0 if prep.y0 is not None else float(y[0]), problem.loops[0].u0)]
+    x0 = problem.pack(model0, levels)
+    res = fitter.solve(problem, x0, max_iter, stage="closed loop")
+    res = fitter.probe_bounds(problem, res)
+    fit = build_result(problem, res.theta, res.residual, res.jacobian, res)
+    cov, s2 = sandwich(problem, res)
+    _apply_covariance(fit, problem, res, cov)
+    problem.components(res.theta + 0.0)          # leave the final point's simulation in the problem
+    u_sim = problem.u_sim[0]
+    notes = []
+    sat = problem.saturated[0]
+    if sat:
+        notes.append(f"the actuator sat at a limit for {sat} samples of the simulated loop: the limits "
+                     f"and the anti-windup were simulated")
+    from .result import fit_percent
+    return ClosedLoopFit(fit, "output-error", chk, saturated=sat, notes=notes,
+                         u_fit_percent=fit_percent(u, u_sim) if u_sim is not None else None)
+
+
+def _apply_covariance(fit: FitResult, problem, res, cov) -> None:
+    """Replace the white-noise covariance and stderr of ``fit`` by the sandwich ``cov``."""
+    free = np.flatnonzero(~res.held & ~res.at_bound)
+    labels = [problem.labels[i] for i in free]
+    sd = np.sqrt(np.abs(np.diag(cov)))
+    keep = {lab: k for k, lab in enumerate(labels)}
+    fit.covariance = cov
+    fit.covariance_names = labels
+    model = fit.model
+    for name in list(fit.stderr):
+        if isinstance(fit.stderr[name], list):
+            continue
+        if name in keep and fit.stderr[name] is not None:
+            fit.stderr[name] = float(sd[keep[name]])
+    if model.kind == "tf":
+        num_n = len(model.params["num"])
+        vals = [float(sd[keep[lab]]) if lab in keep else None for lab in problem.names]
+        fit.stderr = {"num": vals[:num_n], "den": [0.0] + vals[num_n:-1], "L": vals[-1]}
+    for key in ("y0",):
+        if key in keep and fit.offsets_stderr.get(key) is not None:
+            fit.offsets_stderr[key] = float(sd[keep[key]])

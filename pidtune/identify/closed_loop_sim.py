@@ -1,0 +1,248 @@
+"""The logged loop simulated for a candidate plant: r -> (y, u) on the log's grid, limits included.
+
+The controller that ran (:class:`pidtune.controller.Controller`) is realised and discretised
+by the report's own code (:func:`pidtune.simulate.pid_realisation`,
+:func:`pidtune.simulate.discretise_realisation`): a digital controller (``discrete: {Ts,
+method}``) at its Ts by its method, exactly as it ran; a continuous one at a step
+h = Ts_log / M fine against its and the plant's time constants, exactly for the setpoint
+held between log samples (ZOH) and for an output linear between steps (FOH). The plant is the exact ZOH
+discretisation at h with its fractional delay (:func:`pidtune.zoh.discrete_tf`). A digital
+controller holds u, so that is exact; a continuous controller's u is continuous, and the
+hold of its samples lags it by h/2 on average, so the plant is discretised with the delay
+L - h/2 (the midpoint rule: second order in h; L < h/2 is taken as 0), except for the jump
+of u at a setpoint change (its direct term on r, which the hold keeps exactly), which takes
+the whole delay L.
+
+In the shift operator q^-1, with the plant A_P y = q^-d B_P v (v the applied input) and
+the controller A_c u = N_r r + N_y y + N_w w, where w = sat(u) - u is the back-calculation
+signal (it acts from the next sample: N_w has no lag-0 term), eliminating u and v = u + w gives
+
+    D_L y = q^-d B_P N_r r + q^-d B_P (N_w + A_c) w,       D_L = A_c A_P - q^-d B_P N_y,
+    D_L u = A_P N_r r + (q^-d B_P N_y + A_P N_w) w.
+
+Without saturation w = 0 and the loop is two linear filters of r (one banded solve each,
+:func:`pidtune.zoh.linear_filter`). With limits, w is zero except where the actuator sits at
+a limit; u depends on past w only, so w is found sample by sample there (a short recurrence
+over D_L's history) and by whole-record filter passes everywhere else. Deviations are from
+the rest at the start (r0, y0, u0 = the first logged u): zero initial conditions.
+
+The same loop with white measurement noise n seen by the controller (y_m = y + n) gives
+y_m = S n, S = A_P A_c / D_L, the loop's sensitivity on the grid (:meth:`LoggedLoop.sensitivity`).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..controller import Controller
+from ..errors import DataError, DocumentError, OptionError
+from ..zoh import charpoly, discrete_tf, linear_filter
+
+__all__ = ["LoggedLoop", "controller_polynomials", "MAX_SUB_STEPS"]
+
+#: Most simulation steps per log sample for a continuous controller.
+MAX_SUB_STEPS = 32
+_PER_TIME_CONSTANT = 20
+
+
+def _realisation(ctrl: Controller):
+    from ..simulate.realise import pid_realisation, _dynamic_realisation
+    if ctrl.is_pid:
+        return pid_realisation(ctrl)
+    if ctrl.type == "dynamic":
+        num, den = ctrl.transfer_function()
+        return _dynamic_realisation(num, den, 1)
+    raise DocumentError(f"controller.type {ctrl.type!r}: closed-loop identification needs a PID or a "
+                        f"dynamic controller u = C(s)(r - y)")
+
+
+def controller_polynomials(real) -> tuple[np.ndarray, ...]:
+    """``(A_c, N_r, N_y, N_w)`` in q^-1 of a discrete realisation with inputs ``[r, y, aw]``.
+
+    C (zI - A)^-1 b + d = (det(zI - A + b C) - det(zI - A)) / det(zI - A) + d; the
+    back-calculation input without its direct term (it acts from the next sample).
+    """
+    A, B, C, D = real.A, real.B, real.C, real.D
+    q = A.shape[0]
+    if q == 0:
+        return np.ones(1), np.array([D[0, 0]]), np.array([D[0, 1]]), np.zeros(1)
+    den = charpoly(A)
+
+    def num(col: int, direct: bool) -> np.ndarray:
+        out = charpoly(A - np.outer(B[:, col], C[0])) - den
+        return out + D[0, col] * den if direct else out
+    return den, num(0, True), num(1, True), num(B.shape[1] - 1, False)
+
+
+def _add(*polys) -> np.ndarray:
+    n = max(p.size for p in polys)
+    out = np.zeros(n)
+    for p in polys:
+        out[:p.size] += p
+    return out
+
+
+def _shift(p: np.ndarray, d: int) -> np.ndarray:
+    return np.concatenate([np.zeros(d), p]) if d else p
+
+
+class LoggedLoop:
+    """One logged loop: setpoint, controller, limits and the simulation grid.
+
+    Parameters
+    ----------
+    t, r : array_like
+        Log time (uniform) and setpoint.
+    ctrl : Controller
+        The controller that ran (PID or dynamic; continuous or with ``discrete``).
+    u0 : float
+        The first logged controller output (the loop at rest there).
+    y_first : float, optional
+        The first logged output. Under integral action the rest is at y = r0, and the first
+        u carries the controller's direct response to the first sample's noise, y_first - r0;
+        the rest level of u (the integrator's value) is u0 less that.
+    limits : (float, float), optional
+        Actuator limits on u (absolute).
+    time_constants : list of float
+        The plant's time constants at the start, to choose the step of a continuous controller.
+    """
+
+    def __init__(self, t, r, ctrl: Controller, u0: float, limits=None, time_constants=(),
+                 y_first: float | None = None):
+        t = np.asarray(t, float)
+        dt = np.diff(t)
+        self.Ts = float(np.median(dt))
+        if not (self.Ts > 0 and np.all(np.abs(dt - self.Ts) <= 1e-6 * self.Ts)):
+            raise DataError("closed-loop identification needs a uniformly sampled log (the controller "
+                            "is simulated at the log's instants): resample the log")
+        self.n = t.size
+        r = np.asarray(r, float)
+        self.r0 = float(r[0])
+        self.u0 = float(u0)
+        self.lo, self.hi = ((-math.inf, math.inf) if limits is None else (float(limits[0]), float(limits[1])))
+        if not self.lo < self.hi:
+            raise OptionError(f"actuator limits {self.lo:g}..{self.hi:g}: the lower must be below the upper")
+        real = _realisation(ctrl)
+        self.ctrl = ctrl
+        sampling = ctrl.sampling()
+        from ..simulate.realise import discretise_realisation
+        if sampling:
+            Tc, method = sampling
+            m = self.Ts / Tc
+            if abs(m - round(m)) > 1e-6 * m or round(m) < 1:
+                raise DataError(f"the log's sample time {self.Ts:g} s is not a whole multiple of the "
+                                f"controller's Ts = {Tc:g} s: log at the controller's rate (or a multiple of it)")
+            self.M, self.h, self.hold_lag, self.jump = int(round(m)), Tc, 0.0, 0.0
+            self.real = discretise_realisation(real, Tc, method)
+        else:
+            if real.kd_r or (real.kd_m is not None and np.any(real.kd_m)):
+                raise DocumentError("controller: an unfiltered derivative (Tf = 0) cannot be simulated "
+                                    "against a log; give the derivative filter Tf (or N) it ran with")
+            taus = [abs(v) for v in time_constants if v and math.isfinite(v)]
+            taus += [abs(1.0 / p.real) for p in np.linalg.eigvals(real.A) if abs(p.real) > 1e-12] if real.A.size else []
+            tau = min(taus) if taus else self.Ts
+            self.M = int(min(MAX_SUB_STEPS, max(1, math.ceil(self.Ts * _PER_TIME_CONSTANT / tau - 1e-9))))
+            self.h = self.Ts / self.M
+            self.hold_lag = self.h / 2
+            self.jump = float(real.D[0, 0])          # u's jump per unit setpoint step
+            # the setpoint is held between log samples (exact by ZOH), the output is smooth
+            # (exact for a piecewise-linear y by FOH); both share the poles e^{A h}
+            self.real = discretise_realisation(real, self.h, "zoh")
+            smooth = discretise_realisation(real, self.h, "foh")
+        self.Ac, self.Nr, self.Ny, self.Nw = controller_polynomials(self.real)
+        if not sampling:
+            self.Ny = controller_polynomials(smooth)[2]
+        self.dr = np.repeat(r - self.r0, self.M)
+        self.integral = bool(real.integral)
+        if self.integral and y_first is not None:
+            self.u0 -= float(self.Ny[0]) * (float(y_first) - self.r0)
+
+    # -- the loop polynomials of one plant ---------------------------------------------------
+    def polynomials(self, A, B, C, D, L: float) -> dict:
+        """D_L and the numerators of the module docstring for the plant (A, B, C, D, L)."""
+        if np.size(D) and float(np.asarray(D).ravel()[0]) != 0.0:
+            raise DataError("a biproper plant model (direct feedthrough) cannot be simulated in the loop: "
+                            "use a strictly proper structure (tf:NP,NZ with NZ < NP)")
+        num, den, d = discrete_tf(A, B, C, D, self.h, max(L - self.hold_lag, 0.0))
+        Ac, Nr, Ny, Nw = self.Ac, self.Nr, self.Ny, self.Nw
+        BNy = _shift(np.convolve(num, Ny), d)
+        DL = _add(np.convolve(Ac, den), -BNy)
+        y_r, u_r = _shift(np.convolve(num, Nr), d), np.convolve(den, Nr)
+        if self.hold_lag and self.jump:
+            # the jump of u at a setpoint change is held exactly: it takes the whole delay L
+            num2, _, d2 = discrete_tf(A, B, C, D, self.h, L)
+            J = self.jump * Ac
+            y_r = _add(y_r, -_shift(np.convolve(num, J), d), _shift(np.convolve(num2, J), d2))
+            u_r = _add(u_r, -self.jump * BNy, self.jump * _shift(np.convolve(num2, Ny), d2))
+        return {"DL": DL, "y_r": y_r, "u_r": u_r,
+                "y_w": _shift(np.convolve(num, _add(Nw, Ac)), d),
+                "u_w": _add(BNy, np.convolve(den, Nw)), "S": np.convolve(den, Ac)}
+
+    def simulate(self, A, B, C, D, L: float) -> tuple[np.ndarray, np.ndarray, int]:
+        """``(dy, u, saturated samples)`` at the log's instants: the output's deviation from the
+        rest and the applied controller output (absolute)."""
+        P = self.polynomials(A, B, C, D, L)
+        DL = P["DL"]
+        u_lin = linear_filter(P["u_r"], DL, self.dr)
+        lo, hi = self.lo - self.u0, self.hi - self.u0
+        out = (u_lin < lo) | (u_lin > hi)
+        if not out.any():
+            return linear_filter(P["y_r"], DL, self.dr)[::self.M], self.u0 + u_lin[::self.M], 0
+        w = self._saturation(u_lin, P["u_w"], DL, lo, hi, int(np.argmax(out)))
+        y = linear_filter(P["y_r"], DL, self.dr) + linear_filter(P["y_w"], DL, w)
+        v = np.clip(u_lin + linear_filter(P["u_w"], DL, w), lo, hi)
+        return y[::self.M], self.u0 + v[::self.M], int(np.count_nonzero(w[::self.M]))
+
+    def _saturation(self, u_lin, nw, DL, lo, hi, k) -> np.ndarray:
+        """w = sat(u) - u, sample by sample from each first violation of the limits (module docstring)."""
+        n = u_lin.size
+        w = np.zeros(n)
+        ut = np.zeros(n)
+        a, b = DL[1:][::-1].copy(), nw[1:][::-1].copy()      # reversed: dot with history slices
+        P, Q = a.size, b.size
+        while k < n:
+            quiet = 0
+            while k < n and quiet < 32:
+                i0, j0 = max(k - P, 0), max(k - Q, 0)
+                val = float(b[Q - (k - j0):] @ w[j0:k]) - float(a[P - (k - i0):] @ ut[i0:k])
+                ut[k] = val
+                uk = u_lin[k] + val
+                wk = min(max(uk, lo), hi) - uk
+                w[k] = wk
+                quiet = quiet + 1 if wk == 0.0 else 0
+                k += 1
+            if k >= n:
+                break
+            ut = linear_filter(nw, DL, w)              # w is final up to k; none after
+            u = u_lin + ut
+            nxt = np.flatnonzero((u[k:] < lo) | (u[k:] > hi))
+            if not nxt.size:
+                break
+            k += int(nxt[0])
+        if not np.all(np.isfinite(w)):
+            w[:] = np.inf
+        return w
+
+    def sensitivity(self, A, B, C, D, L: float, x: np.ndarray) -> np.ndarray:
+        """S x on the log grid (the unsaturated loop): the measured output's response to a
+        measurement noise x held over each log sample."""
+        P = self.polynomials(A, B, C, D, L)
+        return linear_filter(P["S"], P["DL"], np.repeat(x, self.M))[::self.M]
+
+    def reproduce_u(self, y) -> np.ndarray:
+        """The controller output the description gives from the logged r and y (limits and
+        anti-windup included), at the log's instants, from the rest at the start."""
+        dy = np.asarray(y, float) - self._y_rest(y)
+        if self.M > 1:                  # the output between log samples: linear (the FOH above)
+            dy = np.interp(np.arange(self.n * self.M) / self.M, np.arange(self.n), dy)
+        u_lin = linear_filter(self.Nr, self.Ac, self.dr) + linear_filter(self.Ny, self.Ac, dy)
+        lo, hi = self.lo - self.u0, self.hi - self.u0
+        if np.all((u_lin >= lo) & (u_lin <= hi)):
+            return self.u0 + u_lin[::self.M]
+        w = self._saturation(u_lin, self.Nw, self.Ac, lo, hi, int(np.argmax((u_lin < lo) | (u_lin > hi))))
+        return self.u0 + np.clip(u_lin + linear_filter(self.Nw, self.Ac, w), lo, hi)[::self.M]
+
+    def _y_rest(self, y) -> float:
+        """The output at the rest: the setpoint under integral action, else the first sample."""
+        return self.r0 if self.integral else float(np.asarray(y, float)[0])
