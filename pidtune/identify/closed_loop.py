@@ -39,14 +39,16 @@ from .problem import Problem
 from .record import Record, prepare
 from .result import FitResult, build_result
 
-__all__ = ["ESTIMATORS", "ClosedLoopFit", "ClosedLoopProblem", "check_controller", "fit_closed_loop",
-           "sandwich"]
+__all__ = ["ESTIMATORS", "ClosedLoopFit", "ClosedLoopProblem", "check_controller", "describe_mismatch",
+           "fit_closed_loop", "sandwich"]
 
 ESTIMATORS = ("output-error", "direct")
 #: The controller check passes when the described controller leaves a mismatch with the
 #: logged u no larger than this multiple of the one gains fitted to the log leave, or below
-#: this fraction of the logged u's range.
-CHECK_RATIO, CHECK_FLOOR = 1.5, 0.01
+#: this fraction of the logged u's range, or when every gain fitted to the log is within
+#: this fraction of the described one (noise between samples, which a continuous controller
+#: sees and the log does not, leaves a mismatch that no gain explains).
+CHECK_RATIO, CHECK_FLOOR, CHECK_GAINS = 1.5, 0.01, 0.1
 DIRECT_NOTE = ("direct estimator: the open-loop fit of u -> y treats the fed-back u as if it were "
                "independent of the noise; it is biased when the output noise is coloured or large "
                "against the setpoint excitation (use the closed-loop output error)")
@@ -128,9 +130,10 @@ def _implied(loop: LoggedLoop, y, u, ok: np.ndarray) -> dict:
 def check_controller(loop: LoggedLoop, y, u) -> dict:
     """Does the described controller reproduce the logged u from the logged r and y?
 
-    Returns ``{passed, rms_mismatch, rms_fitted, tolerance, implied}``; ``rms_fitted`` is the
-    mismatch left when the P, I and D gains (and an offset) are fitted to the logged u
-    instead, which is how far the noise and the log's sampling alone explain.
+    Returns ``{passed, rms_mismatch, rms_fitted, tolerance, implied, gain_deviation}``;
+    ``rms_fitted`` is the mismatch left when the P, I and D gains (and an offset) are fitted
+    to the logged u instead (``implied``), which is how far the noise and the log's sampling
+    alone explain; ``gain_deviation`` the largest relative difference of an implied gain.
     """
     y, u = np.asarray(y, float), np.asarray(u, float)
     rep = loop.reproduce_u(y)
@@ -149,8 +152,9 @@ def check_controller(loop: LoggedLoop, y, u) -> dict:
     rms = float(np.sqrt(np.mean(mism[ok] ** 2)))
     rms_fit = float(np.sqrt(np.mean(fitted[pre if pre.sum() >= 10 else ok] ** 2)))
     tol = max(CHECK_RATIO * rms_fit, CHECK_FLOOR * float(np.ptp(u)))
-    return {"passed": bool(rms <= tol), "rms_mismatch": rms, "rms_fitted": rms_fit, "tolerance": tol,
-            "implied": implied, "samples": int(ok.sum())}
+    dev = max((abs(v / getattr(loop.ctrl, k) - 1.0) for k, v in implied.items()), default=0.0)
+    return {"passed": bool(rms <= tol or dev <= CHECK_GAINS), "rms_mismatch": rms, "rms_fitted": rms_fit,
+            "tolerance": tol, "implied": implied, "gain_deviation": float(dev), "samples": int(ok.sum())}
 
 
 def _fitted_u(loop: LoggedLoop, y, u, implied: dict, ok) -> np.ndarray:
@@ -164,7 +168,7 @@ def _fitted_u(loop: LoggedLoop, y, u, implied: dict, ok) -> np.ndarray:
     return rep + float(np.mean((u - rep)[ok]))
 
 
-def _describe_mismatch(check: dict, ctrl: Controller) -> str:
+def describe_mismatch(check: dict, ctrl: Controller) -> str:
     said = ", ".join(f"{k} = {getattr(ctrl, k):.4g}" for k in check["implied"])
     got = ", ".join(f"{k} = {v:.4g}" for k, v in check["implied"].items())
     return (f"the controller description does not reproduce the logged u: rms mismatch "
@@ -261,7 +265,7 @@ def fit_closed_loop(t, r, y, u, controller: Controller | dict, structure: str = 
     loop = LoggedLoop(t, r, ctrl, u0=float(u[0]), limits=lims, time_constants=taus, y_first=float(y[0]))
     chk = check_controller(loop, y, u) if check else {}
     if check and not chk["passed"]:
-        raise DataError(_describe_mismatch(chk, ctrl))
+        raise DataError(describe_mismatch(chk, ctrl))
     rec = Record(t, u, y, u_before=loop.u0, y_before=loop.r0 if loop.integral else None)
     prep = prepare(rec)
     problem = ClosedLoopProblem(structure, [prep], delay, [loop.u0], [loop])

@@ -42,8 +42,8 @@ from ..zoh import charpoly, discrete_tf, linear_filter
 __all__ = ["LoggedLoop", "controller_polynomials", "MAX_SUB_STEPS"]
 
 #: Most simulation steps per log sample for a continuous controller.
-MAX_SUB_STEPS = 32
-_PER_TIME_CONSTANT = 20
+MAX_SUB_STEPS = 8
+_PER_TIME_CONSTANT = 5
 
 
 def _realisation(ctrl: Controller):
@@ -85,6 +85,58 @@ def _add(*polys) -> np.ndarray:
 
 def _shift(p: np.ndarray, d: int) -> np.ndarray:
     return np.concatenate([np.zeros(d), p]) if d else p
+
+
+#: A delay line longer than this many steps is filtered block by block (see :func:`delayed_filter`).
+_BLOCK_MIN = 64
+
+
+def _pieces(p: np.ndarray, gap: int = 16) -> list[tuple[int, np.ndarray]]:
+    """The runs of non-zero coefficients of ``p`` as ``[(lag, coefficients)]``."""
+    nz = np.flatnonzero(p)
+    if nz.size == 0:
+        return []
+    cut = np.flatnonzero(np.diff(nz) > gap)
+    starts, ends = np.r_[nz[0], nz[cut + 1]], np.r_[nz[cut], nz[-1]]
+    return [(int(a), p[a:b + 1]) for a, b in zip(starts, ends)]
+
+
+def _lagged(pieces, x: np.ndarray, k0: int, k1: int) -> np.ndarray:
+    """sum over pieces of sum_j c_j x[k - lag - j] for k in [k0, k1) (x zero before 0)."""
+    out = np.zeros(k1 - k0)
+    for lag, c in pieces:
+        lo, hi = max(k0 - lag - (c.size - 1), 0), k1 - lag
+        if hi <= 0:
+            continue
+        conv = np.convolve(x[lo:hi], c)
+        q = np.arange(k0, k1) - lag - lo
+        ok = (q >= 0) & (q < conv.size)
+        out[ok] += conv[q[ok]]
+    return out
+
+
+def delayed_filter(num: np.ndarray, den: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """y = num/den (q^-1) x from rest, for polynomials with a long delay gap.
+
+    A loop's denominator is A_c A_P (low order) plus a piece lagged by the delay's d steps.
+    Solved as one banded system its cost grows with d; instead, in blocks of d samples the
+    lagged terms are already known, and each block is one banded solve of the low-order head.
+    """
+    n = x.size
+    v = _lagged(_pieces(np.asarray(num, float)), x, 0, n)
+    pcs = _pieces(np.asarray(den, float))
+    if len(pcs) < 2 or pcs[1][0] <= _BLOCK_MIN:
+        return linear_filter([1.0], np.trim_zeros(np.asarray(den, float), "b"), v)
+    head, tail = pcs[0][1], pcs[1:]
+    B, m = pcs[1][0], head.size - 1
+    y = np.zeros(n)
+    for k0 in range(0, n, B):
+        k1 = min(k0 + B, n)
+        rhs = v[k0:k1] - _lagged(tail, y, k0, k1)
+        if m and k0:
+            rhs[:m] -= _lagged([(1, head[1:])], y[:k0], k0, k0 + m)[:rhs[:m].size]
+        y[k0:k1] = linear_filter([1.0], head, rhs)
+    return y
 
 
 class LoggedLoop:
@@ -139,7 +191,8 @@ class LoggedLoop:
             if real.kd_r or (real.kd_m is not None and np.any(real.kd_m)):
                 raise DocumentError("controller: an unfiltered derivative (Tf = 0) cannot be simulated "
                                     "against a log; give the derivative filter Tf (or N) it ran with")
-            taus = [abs(v) for v in time_constants if v and math.isfinite(v)]
+            # time constants the log resolves (a candidate's pole faster than the sampling is not)
+            taus = [abs(v) for v in time_constants if v and math.isfinite(v) and abs(v) >= self.Ts]
             taus += [abs(1.0 / p.real) for p in np.linalg.eigvals(real.A) if abs(p.real) > 1e-12] if real.A.size else []
             tau = min(taus) if taus else self.Ts
             self.M = int(min(MAX_SUB_STEPS, max(1, math.ceil(self.Ts * _PER_TIME_CONSTANT / tau - 1e-9))))
@@ -182,16 +235,18 @@ class LoggedLoop:
     def simulate(self, A, B, C, D, L: float) -> tuple[np.ndarray, np.ndarray, int]:
         """``(dy, u, saturated samples)`` at the log's instants: the output's deviation from the
         rest and the applied controller output (absolute)."""
+        if not L < self.n * self.Ts:                 # no response within the log (and no huge delay line)
+            return np.zeros(self.n), self.u0 + linear_filter(self.Nr, self.Ac, self.dr)[::self.M], 0
         P = self.polynomials(A, B, C, D, L)
         DL = P["DL"]
-        u_lin = linear_filter(P["u_r"], DL, self.dr)
+        u_lin = delayed_filter(P["u_r"], DL, self.dr)
         lo, hi = self.lo - self.u0, self.hi - self.u0
         out = (u_lin < lo) | (u_lin > hi)
         if not out.any():
-            return linear_filter(P["y_r"], DL, self.dr)[::self.M], self.u0 + u_lin[::self.M], 0
+            return delayed_filter(P["y_r"], DL, self.dr)[::self.M], self.u0 + u_lin[::self.M], 0
         w = self._saturation(u_lin, P["u_w"], DL, lo, hi, int(np.argmax(out)))
-        y = linear_filter(P["y_r"], DL, self.dr) + linear_filter(P["y_w"], DL, w)
-        v = np.clip(u_lin + linear_filter(P["u_w"], DL, w), lo, hi)
+        y = delayed_filter(P["y_r"], DL, self.dr) + delayed_filter(P["y_w"], DL, w)
+        v = np.clip(u_lin + delayed_filter(P["u_w"], DL, w), lo, hi)
         return y[::self.M], self.u0 + v[::self.M], int(np.count_nonzero(w[::self.M]))
 
     def _saturation(self, u_lin, nw, DL, lo, hi, k) -> np.ndarray:
@@ -199,13 +254,12 @@ class LoggedLoop:
         n = u_lin.size
         w = np.zeros(n)
         ut = np.zeros(n)
-        a, b = DL[1:][::-1].copy(), nw[1:][::-1].copy()      # reversed: dot with history slices
-        P, Q = a.size, b.size
+        back = [(lag + 1, c) for lag, c in _pieces(DL[1:])]
+        fwd = [(lag + 1, c) for lag, c in _pieces(nw[1:])]
         while k < n:
             quiet = 0
             while k < n and quiet < 32:
-                i0, j0 = max(k - P, 0), max(k - Q, 0)
-                val = float(b[Q - (k - j0):] @ w[j0:k]) - float(a[P - (k - i0):] @ ut[i0:k])
+                val = float(_lagged(fwd, w, k, k + 1)[0]) - float(_lagged(back, ut, k, k + 1)[0])
                 ut[k] = val
                 uk = u_lin[k] + val
                 wk = min(max(uk, lo), hi) - uk
@@ -214,7 +268,7 @@ class LoggedLoop:
                 k += 1
             if k >= n:
                 break
-            ut = linear_filter(nw, DL, w)              # w is final up to k; none after
+            ut = delayed_filter(nw, DL, w)             # w is final up to k; none after
             u = u_lin + ut
             nxt = np.flatnonzero((u[k:] < lo) | (u[k:] > hi))
             if not nxt.size:
@@ -228,7 +282,7 @@ class LoggedLoop:
         """S x on the log grid (the unsaturated loop): the measured output's response to a
         measurement noise x held over each log sample."""
         P = self.polynomials(A, B, C, D, L)
-        return linear_filter(P["S"], P["DL"], np.repeat(x, self.M))[::self.M]
+        return delayed_filter(P["S"], P["DL"], np.repeat(x, self.M))[::self.M]
 
     def reproduce_u(self, y) -> np.ndarray:
         """The controller output the description gives from the logged r and y (limits and

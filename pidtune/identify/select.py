@@ -60,8 +60,8 @@ from .result import FitResult
 from .select_fit import (Candidate, as_candidates, balanced_records, canonical, fit_candidates,
                          structure_size)
 
-__all__ = ["Selection", "select_structure", "CRITERIA", "noise_floor", "information_criteria",
-           "parameter_count"]
+__all__ = ["Selection", "select_structure", "rank_candidates", "CRITERIA", "noise_floor",
+           "information_criteria", "parameter_count"]
 
 CRITERIA = ("bic", "aic", "fpe", "validation")
 #: BIC margin by which an unstable candidate must win for the data to count as unstable.
@@ -332,11 +332,24 @@ def select_structure(data, u=None, y=None, *, candidates=None, criterion: str | 
     if criterion == "validation" and not vrecs:
         raise OptionError("criterion 'validation' needs a validation log (--validate FILE)")
     records = _records(data, u, y)
-    floor = noise_floor(records)
     cands = as_candidates(candidates, delay, max_order)
     fitted, used = fit_candidates(records, cands, coarse=coarse, max_iter=max_iter, workers=workers,
                                   progress=progress)
-    rows = [_row(c, *fitted[c][:2], floor["sigma"], vrecs) for c in fitted]
+
+    def refit(row, fit):
+        return _chosen_fit(records, row, fit, coarse, max_iter)
+    return rank_candidates(fitted, records, criterion, vrecs, unstable, refit, workers=used)
+
+
+def rank_candidates(fitted: dict, records, criterion: str, vrecs=(), unstable: bool | None = None,
+                    refit: Callable | None = None, workers: int = 1) -> Selection:
+    """Rank fitted candidates ``{Candidate: (FitResult or None, error, seconds)}`` (module docstring).
+
+    ``refit(row, fit)`` gives the chosen fit in its row's structure (a tf fit equal to a
+    process model, refitted as that); the closed-loop selection brings its own.
+    """
+    floor = noise_floor(records)
+    rows = [_row(c, *fitted[c][:2], floor["sigma"], list(vrecs)) for c in fitted]
     for r, c in zip(rows, fitted):
         r["_fit"], r["seconds"] = fitted[c][0], round(float(fitted[c][2]), 4)
     span = _span(records)
@@ -353,8 +366,8 @@ def select_structure(data, u=None, y=None, *, candidates=None, criterion: str | 
         r["delta"] = None if r["cost"] is None else _score(r, criterion) - _score(best, criterion)
     if not best["converged"]:
         notes.append(f"the chosen {_label(best)} fit did not converge: check model.message")
-    fit = _chosen_fit(records, best, best["_fit"], coarse, max_iter)
+    fit = refit(best, best["_fit"]) if (refit is not None and best["fitted_as"]) else best["_fit"]
     fits = {_label(r) + _as(r): r["_fit"] for r in rows if r["_fit"] is not None}
     table = [{k: v for k, v in r.items() if not k.startswith("_")} for r in kept + gone]
     return Selection(structure=best["structure"], delay=best["delay"], fit=fit, criterion=criterion,
-                     rows=table, noise_floor=floor, notes=notes, workers=used, fits=fits)
+                     rows=table, noise_floor=floor, notes=notes, workers=workers, fits=fits)
