@@ -1,0 +1,116 @@
+"""Closed-loop identification at library level, on logs of an independent fine-grid simulation
+(tests/closed_loop_reference.py: plant, delay buffer and PI integrated at dt = 0.01 s)."""
+import numpy as np
+import pytest
+
+from closed_loop_reference import setpoint_sequence, simulate_pi_loop
+from pidtune.controller import Controller
+from pidtune.errors import DataError
+from pidtune.identify.closed_loop import fit_closed_loop
+from pidtune.identify.closed_loop_select import select_closed_loop
+from pidtune.identify.closed_loop_sim import LoggedLoop
+from pidtune.models import Model
+
+PLANT = {"K": 1.5, "T1": 8.0, "T2": 3.0, "L": 2.0}
+KP, TI = 1.0, 8.0
+TS = 0.25
+T = np.arange(0.0, 450.0, TS)
+R = setpoint_sequence(T, [0.0, 1.0, 0.3, 1.2, 0.5], [10, 120, 230, 340])   # steps of 1: noise is % of it
+PI = Controller.from_section({"type": "pi", "ideal": {"Kc": KP, "Ti": TI}})
+
+
+def log(seed, noise=0.05, **kw):
+    return simulate_pi_loop(T, R, PLANT, KP, TI, noise=noise, seed=seed, **kw)
+
+
+def z_scores(fit):
+    p, s = fit.model.params, fit.stderr
+    return {k: (p[k] - PLANT[k]) / s[k] for k in PLANT}
+
+
+def test_loop_simulation_matches_the_independent_one():
+    """The loop of the true plant, as simulated inside the fit, against the reference log."""
+    A, B, C, D = Model("sopdt", PLANT).state_space()
+    y, u = log(0, noise=0.0)
+    dy, us, _ = LoggedLoop(T, R, PI, u[0], time_constants=[3.0]).simulate(A, B, C, D, PLANT["L"])
+    # the reference integrates its PI by Euler at 0.01 s: 2e-3 of it is the reference own error
+    assert np.max(np.abs(dy - y)) < 5e-3 and np.max(np.abs(us - u)) < 5e-3
+    ctrl = Controller.from_section({"type": "pi", "ideal": {"Kc": KP, "Ti": TI}, "discrete": {"Ts": 0.5}})
+    t2 = T[::2]
+    y2, u2 = simulate_pi_loop(t2, R[::2], PLANT, KP, TI, digital_Ts=0.5)
+    dy2, us2, _ = LoggedLoop(t2, R[::2], ctrl, u2[0]).simulate(A, B, C, D, PLANT["L"])
+    assert np.max(np.abs(dy2 - y2)) < 5e-3 and np.max(np.abs(us2 - u2)) < 5e-3
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_output_error_within_2_stderr(seed):
+    y, u = log(seed)
+    fit = fit_closed_loop(T, R, y, u, PI, "sopdt")
+    assert fit.check["passed"] and fit.fit.converged
+    z = z_scores(fit.fit)
+    assert all(abs(v) < 2 for v in z.values()), z
+    assert fit.to_section()["closed_loop"]["estimator"] == "output-error"
+
+
+@pytest.mark.slow
+def test_output_error_coverage_and_stderr_over_50_seeds():
+    est, sd = [], []
+    for seed in range(50):
+        y, u = log(seed)
+        f = fit_closed_loop(T, R, y, u, PI, "sopdt").fit
+        est.append([f.model.params[k] for k in PLANT])
+        sd.append([f.stderr[k] for k in PLANT])
+    est, sd = np.array(est), np.array(sd)
+    truth = np.array(list(PLANT.values()))
+    cover = np.mean(np.abs(est - truth) < 2 * sd, axis=0)
+    ratio = est.std(axis=0, ddof=1) / sd.mean(axis=0)
+    print("\ncoverage (2 stderr)", dict(zip(PLANT, cover.round(3))), "spread/stderr", dict(zip(PLANT, ratio.round(3))))
+    assert np.all(cover >= 0.9), cover
+    assert np.all((ratio <= 1.3) & (ratio >= 1 / 1.3)), ratio
+
+
+def test_direct_estimator_is_biased_by_coloured_noise():
+    """30% noise, low-pass (tau 5 s, a disturbance the controller feeds into u): the direct fit
+    of u -> y puts the delay more than 3 stderr off in every seed; the output error does not."""
+    for seed in range(3):
+        y, u = log(seed, noise=0.3, coloured_tau=5.0)
+        direct = fit_closed_loop(T, R, y, u, PI, "fopdt", estimator="direct")
+        zd = (direct.model.params["L"] - PLANT["L"]) / direct.fit.stderr["L"]
+        assert zd > 3, zd
+        assert "biased" in " ".join(direct.to_section()["notes"])
+
+
+def test_saturated_actuator_is_simulated():
+    y, u = log(5, limits=(-0.1, 1.2))
+    assert np.mean((u <= -0.1 + 1e-12) | (u >= 1.2 - 1e-12)) > 0.02     # it did saturate
+    ctrl = Controller.from_section({"type": "pi", "ideal": {"Kc": KP, "Ti": TI}, "Tt": TI,
+                                    "limits": {"min": -0.1, "max": 1.2}})
+    fit = fit_closed_loop(T, R, y, u, ctrl, "sopdt")
+    assert fit.saturated > 0
+    z = z_scores(fit.fit)
+    assert all(abs(v) < 2 for v in z.values()), z
+
+
+def test_digital_controller_is_simulated_as_it_ran():
+    t2, r2 = T[::2], R[::2]
+    y, u = simulate_pi_loop(t2, r2, PLANT, KP, TI, noise=0.05, seed=3, digital_Ts=0.5)
+    ctrl = Controller.from_section({"type": "pi", "ideal": {"Kc": KP, "Ti": TI},
+                                    "discrete": {"Ts": 0.5, "method": "tustin"}})
+    fit = fit_closed_loop(t2, r2, y, u, ctrl, "sopdt")
+    assert fit.check["rms_mismatch"] < 1e-6                 # u reproduced exactly: as it ran
+    z = z_scores(fit.fit)
+    assert all(abs(v) < 2 for v in z.values()), z
+
+
+@pytest.mark.parametrize("wrong", [{"ideal": {"Kc": 2 * KP, "Ti": TI}},          # wrong gain
+                                   {"ideal": {"Kc": KP, "Ti": TI / 60}}])        # Ti in minutes
+def test_wrong_controller_description_is_refused(wrong):
+    y, u = log(0)
+    with pytest.raises(DataError, match=r"does not reproduce the logged u.*implies Kp = (0\.99|1\.00)"):
+        fit_closed_loop(T, R, y, u, {"type": "pi", **wrong}, "sopdt")
+
+
+def test_auto_on_a_closed_loop_log():
+    y, u = log(0)
+    sel = select_closed_loop(T, R, y, u, PI, candidates=["fopdt", "sopdt", "sopdt-z", "tf:2,1"])
+    assert (sel.structure, sel.delay) == ("sopdt", True), sel.rows[:3]

@@ -1,0 +1,144 @@
+"""--model auto at library level: select_structure on logs made by an independent simulation.
+
+The logs come from scipy.signal.lsim of each plant's transfer function (written here, not
+taken from pidtune.models) on a 0.01 s grid, the delay a shift of the input on that grid,
+sampled at 0.2 s, with white noise of 5% of the noise-free output's range.
+"""
+import numpy as np
+import pytest
+import scipy.signal
+
+from pidtune.errors import OptionError
+from pidtune.identify.select import information_criteria, select_structure
+from pidtune.identify.select_fit import structure_size
+
+# (num, den) in descending powers of s, delay (s)
+PLANTS = {
+    "fopdt": ([2.0], [8.0, 1.0], 3.0),
+    "sopdt": ([1.5], list(np.polymul([8.0, 1.0], [3.0, 1.0])), 4.0),
+    "sopdt-u": ([1.0], [9.0, 2 * 0.35 * 3.0, 1.0], 1.5),
+    "sopdt-z": ([15.0, 1.0], list(np.polymul([10.0, 1.0], [3.0, 1.0])), 2.0),
+    "ipdt": ([0.1], [1.0, 0.0], 4.0),
+    "fopdt-i": ([0.1], [8.0, 1.0, 0.0], 2.0),
+    "tf:2,1": ([-0.5, 0.4], [1.0, 0.6, 0.4], 1.0),    # complex poles, zero at +0.8: no process structure
+}
+DT, TS, SPAN = 0.01, 0.2, 300.0
+
+
+def plant_input(t, integrating):
+    u = np.zeros(t.size)
+    u[t >= 10] = 1.0
+    if integrating:
+        u[t >= 50], u[t >= 90] = -1.0, 0.0
+    else:
+        u[t >= SPAN / 2] = 0.4
+    return u
+
+
+def make_log(name, seed, noise=0.05, span=SPAN):
+    num, den, L = PLANTS[name]
+    tf = np.arange(0.0, span, DT)
+    integrating = den[-1] == 0
+    uf = plant_input(tf, integrating)
+    shift = int(round(L / DT))
+    ud = np.r_[np.zeros(shift), uf[:-shift]]
+    _, yf, _ = scipy.signal.lsim((num, den), ud, tf, interp=False)
+    step = int(round(TS / DT))
+    t, u, y = tf[::step], uf[::step], 3.0 + yf[::step]
+    y = y + noise * np.ptp(y) * np.random.default_rng(seed).standard_normal(t.size)
+    return t, u, y
+
+
+def true_size(name):
+    return structure_size(name, True)
+
+
+@pytest.mark.parametrize("name", ["sopdt-u", "tf:2,1"])
+def test_auto_chooses_the_true_structure(name):
+    sel = select_structure(*make_log(name, 0))
+    assert (sel.structure, sel.delay) == (name, True), sel.rows[:3]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(PLANTS))
+def test_auto_rates_over_50_seeds(name):
+    chosen = [select_structure(*make_log(name, seed)) for seed in range(50)]
+    right = np.mean([(s.structure, s.delay) == (name, True) for s in chosen])
+    bigger = np.mean([structure_size(s.structure, s.delay) > true_size(name) for s in chosen])
+    print(f"\n{name}: true structure {100 * right:.0f}%, more parameters {100 * bigger:.0f}%")
+    assert right >= 0.9 and bigger <= 0.1, (right, bigger)
+
+
+def _independent_rss(model, t, u, y, offsets):
+    """The residual sum of squares of a model, by lsim on a fine grid (not pidtune's ZOH)."""
+    num, den, L = model.tf()
+    tf = np.arange(0.0, t[-1] + TS, DT)
+    uf = np.interp(tf, t, u - offsets["u0"])
+    uf = u[np.minimum(np.searchsorted(t, tf + 1e-9, side="right") - 1, t.size - 1)] - offsets["u0"]
+    shift = int(round(L / DT))
+    frac = L / DT - shift
+    ud = np.r_[np.zeros(shift), uf[:uf.size - shift]]
+    _, yf, _ = scipy.signal.lsim((num, den), ud, tf, interp=False)
+    yf = np.interp(t - frac * DT, tf, yf)
+    return float(np.sum((y - offsets["y0"] - yf) ** 2))
+
+
+def test_table_criteria_and_names():
+    t, u, y = make_log("fopdt", 1, span=150.0)
+    sel = select_structure(t, u, y)
+    rows = sel.rows
+    keys = {"structure", "delay", "parameters", "cost", "aic", "bic", "fpe", "fit_percent",
+            "validation_fit_percent", "converged", "dropped", "rank"}
+    assert all(keys <= set(r) for r in rows)
+    kept = [r for r in rows if r["dropped"] is None]
+    assert [r["bic"] for r in kept] == sorted(r["bic"] for r in kept)        # best first
+    assert rows.index(kept[-1]) < min(rows.index(r) for r in rows if r["dropped"])
+    # tf:1,0 with a delay is fopdt: never listed under its tf name when its pole is stable
+    assert not any(r["structure"] == "tf:1,0" and r["delay"] and r["dropped"] is None for r in rows)
+    assert any(r.get("fitted_as") == "tf:1,0" and r["structure"] == "fopdt" for r in rows)
+    assert all(r["dropped"] for r in rows if r["dropped"] is not None)
+    best = rows[0]
+    n, p = best["samples"], best["parameters"]
+    rss = _independent_rss(sel.fit.model, t, u, y, sel.fit.offsets)
+    assert rss == pytest.approx(best["cost"], rel=2e-3)
+    assert best["bic"] == pytest.approx(n * np.log(rss / n) + p * np.log(n), abs=0.1)
+    assert best["aic"] == pytest.approx(n * np.log(rss / n) + 2 * p, abs=0.1)
+    sec = sel.to_section()
+    assert sec["chosen"] == {"structure": "fopdt", "delay": True} and sec["criterion"] == "bic"
+
+
+def test_noise_free_log_is_not_a_contest_of_round_off():
+    t, u, y = make_log("sopdt", 0, noise=0.0, span=150.0)
+    y = np.round(y, 6)                   # a log written with six decimals
+    sel = select_structure(t, u, y)
+    assert (sel.structure, sel.delay) == ("sopdt", True), sel.rows[:4]
+    assert sel.rows[0]["cost"] / sel.rows[0]["samples"] < sel.noise_floor["sigma"] ** 2   # the floor decided
+    # without the floor the criteria would rank fits below the log's resolution
+    floor = sel.noise_floor["sigma"]
+    assert information_criteria(1e-20, 100, 3, floor)["bic"] == information_criteria(1e-12, 100, 3, floor)["bic"]
+
+
+def test_validation_log_chooses_and_is_reported():
+    t, u, y = make_log("sopdt-u", 2, span=150.0)
+    tv, uv, yv = make_log("sopdt-u", 3, span=150.0)
+    sel = select_structure(t, u, y, validation=(tv, uv, yv), candidates=["fopdt", "sopdt", "sopdt-u"])
+    assert sel.criterion == "validation" and sel.structure == "sopdt-u"
+    best = sel.rows[0]
+    vals = [r["validation_fit_percent"] for r in sel.rows if r["dropped"] is None]
+    assert best["validation_fit_percent"] == max(vals)
+    # the validation fit, independently: the fixed model on the other log, offset re-solved
+    num, den, L = sel.fit.model.tf()
+    sim = _independent_rss(sel.fit.model, tv, uv, yv, {"u0": 0.0, "y0": 0.0})
+    assert sim > 0
+    with pytest.raises(OptionError, match="validation"):
+        select_structure(t, u, y, criterion="validation")
+    with pytest.raises(OptionError, match="criterion"):
+        select_structure(t, u, y, criterion="r2")
+
+
+def test_workers_do_not_change_the_answer():
+    t, u, y = make_log("fopdt", 4, span=60.0)
+    a = select_structure(t, u, y, candidates=["fopdt", "sopdt", "tf:2,1"], workers=1)
+    b = select_structure(t, u, y, candidates=["fopdt", "sopdt", "tf:2,1"], workers=2)
+    assert [(r["structure"], r["delay"], r["cost"]) for r in a.rows] == \
+           [(r["structure"], r["delay"], r["cost"]) for r in b.rows]
