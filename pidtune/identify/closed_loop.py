@@ -260,12 +260,14 @@ def fit_closed_loop(t, r, y, u, controller: Controller | dict, structure: str = 
         from . import fit_records
         fit = fit_records([Record(t, u, y)], structure, delay, max_iter=max_iter)
         return ClosedLoopFit(fit, "direct", {}, notes=[DIRECT_NOTE])
+    chk = {}
+    if check:                       # before any fit: a wrong description fails fast
+        chk = check_controller(LoggedLoop(t, r, ctrl, u0=float(u[0]), limits=lims, y_first=float(y[0])), y, u)
+        if not chk["passed"]:
+            raise DataError(describe_mismatch(chk, ctrl))
     model0, _ = _start_model(t, u, y, structure, delay, start, max_iter)
     taus = _time_constants(model0)
     loop = LoggedLoop(t, r, ctrl, u0=float(u[0]), limits=lims, time_constants=taus, y_first=float(y[0]))
-    chk = check_controller(loop, y, u) if check else {}
-    if check and not chk["passed"]:
-        raise DataError(describe_mismatch(chk, ctrl))
     rec = Record(t, u, y, u_before=loop.u0, y_before=loop.r0 if loop.integral else None)
     prep = prepare(rec)
     problem = ClosedLoopProblem(structure, [prep], delay, [loop.u0], [loop])

@@ -1,0 +1,80 @@
+"""--model auto and closed-loop output error: what the library calls cost.
+
+    python benchmarks/bench_auto.py [--repeat 2]
+
+1. ``auto``: select_structure on a 10,000-sample step log (sopdt, 5% noise), serial and with
+   the default workers, alternating, best of ``--repeat`` (target: the whole command under
+   5 s on two cores);
+2. ``loop``: one simulation of the logged loop (1,800 samples, PI, sopdt) by the banded
+   filters, against a Python loop over the samples of the same difference equations.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
+def _log(n=10_000, Ts=0.05, seed=0):
+    import numpy as np
+    from pidtune.models import Model
+    from pidtune.zoh import simulate
+    t = np.arange(n) * Ts
+    u = np.zeros(n)
+    u[t >= 20], u[t >= 250] = 1.0, 0.3
+    y = 5 + simulate(Model("sopdt", {"K": 2, "T1": 10, "T2": 3, "L": 2.3}), t, u)
+    return t, u, y + 0.1 * np.random.default_rng(seed).standard_normal(n)
+
+
+def bench_auto(repeat: int) -> None:
+    from pidtune.identify.select import select_structure
+    t, u, y = _log()
+    best = {1: float("inf"), None: float("inf")}
+    for _ in range(repeat):
+        for w in (1, None):
+            t0 = time.perf_counter()
+            sel = select_structure(t, u, y, workers=w)
+            best[w] = min(best[w], time.perf_counter() - t0)
+    print(f"auto, 10,000 samples: serial {best[1]:.2f} s, workers={sel.workers} {best[None]:.2f} s "
+          f"(ratio {best[1] / best[None]:.2f}); chose {sel.structure}, {len(sel.rows)} candidates")
+
+
+def bench_loop(repeat: int) -> None:
+    import numpy as np
+    from pidtune.controller import Controller
+    from pidtune.identify.closed_loop_sim import LoggedLoop
+    from pidtune.models import Model
+    t = np.arange(0, 450, 0.25)
+    r = np.where(t >= 10, 1.0, 0.0)
+    loop = LoggedLoop(t, r, Controller.from_section({"type": "pi", "ideal": {"Kc": 1, "Ti": 8}}), 0.0)
+    A, B, C, D = Model("sopdt", {"K": 1.5, "T1": 8, "T2": 3, "L": 2}).state_space()
+    P = loop.polynomials(A, B, C, D, 2.0)
+    fast = slow = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(20):
+            loop.simulate(A, B, C, D, 2.0)
+        fast = min(fast, (time.perf_counter() - t0) / 20)
+        t0 = time.perf_counter()
+        num, den, x = P["y_r"], P["DL"], loop.dr
+        y = np.zeros(x.size)
+        for k in range(x.size):          # the same recursion, one sample at a time
+            acc = 0.0
+            for i in range(1, min(den.size, k + 1)):
+                acc -= den[i] * y[k - i]
+            for i in range(min(num.size, k + 1)):
+                acc += num[i] * x[k - i]
+            y[k] = acc
+        slow = min(slow, time.perf_counter() - t0)
+    print(f"loop simulation, {t.size} samples (M = {loop.M}): banded filters {1e3 * fast:.2f} ms, "
+          f"Python loop {1e3 * slow:.1f} ms (ratio {slow / fast:.0f})")
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=2)
+    a = ap.parse_args()
+    bench_loop(a.repeat)
+    bench_auto(a.repeat)
