@@ -9,8 +9,10 @@ import importlib.util
 import math
 import os
 import signal
+import socketserver
 import subprocess
 import sys
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -32,8 +34,10 @@ EXPECTED_ERRORS = {          # what each broken loop's error must say
     "constant-input": "is constant",
     "time-backwards": "does not increase",
     "missing-log": "no such file",
+    "fit-fails": "fit explains",
     "infeasible-design": "no rule for integrating plants",
 }
+N_BROKEN = len(generate_plant.BROKEN)
 
 
 def _rows(out: Path) -> list[dict]:
@@ -60,7 +64,7 @@ def test_plant_batch_exit_code_stdout_and_progress(plant):
     assert "Traceback" not in proc.stderr
     progress = [ln for ln in proc.stderr.splitlines() if "% )" in ln or "%)," in ln]
     assert len(progress) == 10, proc.stderr             # one line per tenth when not on a terminal
-    assert "50/50 loops (100%), 5 failed" in progress[-1]
+    assert f"50/50 loops (100%), {N_BROKEN} failed" in progress[-1]
     for name in ("summary.csv", "summary.md", "summary.html"):
         assert (out / name).stat().st_size > 0
     assert not list(out.glob(".*.tmp"))
@@ -76,7 +80,7 @@ def test_broken_loops_have_their_error_and_did_not_stop_the_others(plant):
         assert EXPECTED_ERRORS[kind] in rows[ident]["error"], (ident, rows[ident]["error"])
         assert not (plant["out"] / f"{ident}.yaml").exists()
     good = [i for i in rows if i not in broken]
-    assert len(good) == 45
+    assert len(good) == 50 - N_BROKEN
     for ident in good:
         assert rows[ident]["status"] == "ok" and rows[ident]["error"] == "", rows[ident]
         assert (plant["out"] / f"{ident}.yaml").is_file()
@@ -121,7 +125,7 @@ def _assert_same_numbers(a: dict, b: dict, what: str):
 
 
 def test_every_good_loop_equals_the_single_command_chain(plant):
-    """All 45 good loops against identify_document | tune_document | build_report, computed here."""
+    """Every good loop against identify_document | tune_document | build_report, computed here."""
     entries, out = plant["entries"], plant["out"]
     good = [i for i, t in plant["truth"].items() if not t["broken"]]
     args = []
@@ -176,26 +180,54 @@ def test_summary_order_columns_and_html(plant):
     out = plant["out"]
     rows = _rows(out)
     status = [r["status"] for r in rows]
-    assert status[:5] == ["failed"] * 5 and "failed" not in status[5:]        # failed loops first
-    assert rows[5]["id"] == "TIC-113" and rows[5]["gate"] == "fail"          # then the failed gate
-    assert "margins.ms > 1.05" in rows[5]["gate_failures"]
-    ratios = [float(r["load_iae_ratio"]) for r in rows[6:] if r["load_iae_ratio"]]
+    nb = N_BROKEN
+    assert status[:nb] == ["failed"] * nb and "failed" not in status[nb:]    # failed loops first
+    assert rows[nb]["id"] == "TIC-113" and rows[nb]["gate"] == "fail"        # then the failed gate
+    assert "margins.ms > 1.05" in rows[nb]["gate_failures"]
+    ratios = [float(r["load_iae_ratio"]) for r in rows[nb + 1:] if r["load_iae_ratio"]]
     assert ratios == sorted(ratios) and len(ratios) >= 10                    # worth retuning first
-    first_without = next(k for k, r in enumerate(rows[6:]) if not r["load_iae_ratio"])
-    assert all(not r["load_iae_ratio"] for r in rows[6 + first_without:])
-    for r in rows[5:]:
+    first_without = next(k for k, r in enumerate(rows[nb + 1:]) if not r["load_iae_ratio"])
+    assert all(not r["load_iae_ratio"] for r in rows[nb + 1 + first_without:])
+    for r in rows[nb:]:
         assert r["structure"] and r["method"] and float(r["fit_percent"]) > 80
         assert float(r["Kp"]) > 0 and float(r["Ms"]) > 1 and float(r["setpoint_iae"]) > 0
         assert float(r["load_iae"]) > 0 and r["document"] == f"{r['id']}.yaml"
     page = (out / "summary.html").read_text()
-    assert page.count("src=\"data:image/png;base64,") == 45                  # one plot per good loop
+    assert page.count("src=\"data:image/png;base64,") == 50 - nb             # one plot per good loop
     assert "function sortBy" in page and "onclick=\"sortBy(this)\"" in page
     assert "http://" not in page and "https://" not in page                  # self-contained
-    assert page.index("FIC-108") < page.index("TIC-113") < page.index(rows[6]["id"])
+    assert page.index("FIC-108") < page.index("TIC-113") < page.index(rows[nb + 1]["id"])
     assert "<th onclick=\"sortBy(this)\">error</th>" in page
-    assert len(list((out / "plots").glob("*.png"))) == 45
+    assert len(list((out / "plots").glob("*.png"))) == 50 - nb
     md = (out / "summary.md").read_text()
-    assert "| id | status |" in md and "50 loops: 45 finished, 5 failed, 1 failed a gate." in md
+    assert "| id | status |" in md and f"50 loops: {50 - nb} finished, {nb} failed, 1 failed a gate." in md
+
+
+_NO_SUBPROCESS = """
+import sys
+from pidtune.batch import load_manifest
+from pidtune.batch.worker import draw_chunk, run_chunk
+
+spawned = []
+EVENTS = ("subprocess.Popen", "os.system", "os.exec", "os.posix_spawn", "os.spawn", "os.fork", "os.forkpty")
+sys.addaudithook(lambda event, args: spawned.append(event) if event in EVENTS else None)
+loops = load_manifest(sys.argv[1]).loops
+picked = [(i, loop) for i, loop in enumerate(loops) if loop.id in sys.argv[2:]]
+results = run_chunk(picked, "yaml", True, None)
+drawn = draw_chunk([(r.index, r.plot, None, {}) for r in results if r.plot])
+print(len(results), sum(r.ok for r in results), sum(png is not None for _, png, _ in drawn), spawned)
+"""
+
+
+def test_a_loop_is_library_calls_in_the_worker_not_a_subprocess(plant):
+    """The task both executors run, watched by an audit hook: no process is started for a loop
+    (a good one with a current controller, a sopdt tuned by AMIGO, a bad log, an infeasible
+    design), nor for its thumbnail."""
+    ids = ["TIC-101", "PIC-102", "FIC-108", "LIC-147"]
+    proc = subprocess.run([sys.executable, "-c", _NO_SUBPROCESS, str(plant["manifest"]), *ids],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().split(maxsplit=3) == ["4", "2", "2", "[]"], proc.stdout
 
 
 # -- dask ---------------------------------------------------------------------------------------
@@ -204,7 +236,9 @@ def test_dask_local_cluster_gives_the_local_pools_documents(tmp_path):
     manifest = generate_plant.write_plant(tmp_path, loops=8, samples=200)
     local = run_batch(load_manifest(manifest), tmp_path / "local", jobs=2, plots=False)
     assert local.exit_code == 3                                     # loop 7 of the plant is broken
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, protocol="tcp",
+    # Worker processes of one thread each, as the README advises: the tasks cross to other
+    # interpreters that import pidtune themselves (in-process threads would share this one's).
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, protocol="tcp",
                                   host="127.0.0.1", dashboard_address=None) as cluster:
         address = cluster.scheduler_address
         assert address.startswith("tcp://127.0.0.1:")
@@ -220,14 +254,39 @@ def test_dask_local_cluster_gives_the_local_pools_documents(tmp_path):
     assert (tmp_path / "local" / "summary.csv").read_text() == (tmp_path / "dask" / "summary.csv").read_text()
 
 
-def test_scheduler_that_does_not_answer_is_one_line_exit_2(tmp_path):
+class _NotDask(socketserver.BaseRequestHandler):
+    """A server on the address that is not a dask scheduler (a web server, say)."""
+
+    def handle(self):
+        self.request.sendall(b"HTTP/1.0 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
+
+
+@pytest.fixture
+def not_dask():
+    with socketserver.ThreadingTCPServer(("127.0.0.1", 0), _NotDask) as server:
+        threading.Thread(target=server.serve_forever, daemon=True).start()
+        yield f"tcp://127.0.0.1:{server.server_address[1]}"
+        server.shutdown()
+
+
+@pytest.mark.parametrize("address,needles", [
+    ("tcp://127.0.0.1:9", ["--scheduler tcp://127.0.0.1:9", "no dask scheduler answered within 1 s"]),
+    ("notaurl", ["--scheduler notaurl: not a scheduler address", "tcp://HOST:PORT"]),
+    ("http://127.0.0.1:8786", ["not a scheduler address"]),
+    ("NOT_DASK", ["something answered there, but not a dask scheduler"]),
+])
+def test_scheduler_that_does_not_answer_is_one_line_exit_2(tmp_path, not_dask, address, needles):
+    """One line, at once (dask took its timeout and then printed a half-made client's traceback
+    for an address without a port), and no output folder made."""
+    distributed = pytest.importorskip("distributed")  # noqa: F841
     manifest = generate_plant.write_plant(tmp_path, loops=2, broken=False)
+    address = not_dask if address == "NOT_DASK" else address
     start = time.monotonic()
-    proc = run_cli("batch", manifest, "-o", tmp_path / "out", "--scheduler", "tcp://127.0.0.1:9",
-                   "--scheduler-timeout", 1)
-    assert_one_line_error(proc, "--scheduler tcp://127.0.0.1:9", "no dask scheduler answered within 1 s")
+    proc = run_cli("batch", manifest, "-o", tmp_path / "out", "--scheduler", address, "--scheduler-timeout", 1)
+    assert_one_line_error(proc, *[n.replace("NOT_DASK", address) for n in needles])
+    assert "Exception ignored" not in proc.stderr
     assert time.monotonic() - start < 30
-    assert not list((tmp_path / "out").glob("*.yaml"))
+    assert not (tmp_path / "out").exists()
 
 
 def test_scheduler_without_dask_installed_is_one_line_exit_2(tmp_path):

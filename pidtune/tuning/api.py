@@ -16,14 +16,16 @@ Examples
 from __future__ import annotations
 
 import copy
+import math
+from typing import Callable
 
 from ..controller import DISCRETE_METHODS, Controller
 from ..document import add_provenance
-from ..errors import DocumentError, OptionError
+from ..errors import DesignError, DocumentError, OptionError
 from ..models import Model
 from .registry import Option, Options, coerce_options, get_method
 
-__all__ = ["COMMON_OPTIONS", "tune", "tune_document"]
+__all__ = ["COMMON_OPTIONS", "tune", "tune_document", "check_stable"]
 
 #: Options every method accepts; they shape the finished controller, not the design.
 COMMON_OPTIONS = [
@@ -67,7 +69,8 @@ def _spans(common: dict) -> dict | None:
 
 
 def tune(model: Model | None, method: str, controller: str | None = None, options: dict | None = None,
-         ts: float | None = None, relay: dict | None = None) -> Controller:
+         ts: float | None = None, relay: dict | None = None, document: dict | None = None,
+         progress: Callable[[dict], None] | None = None) -> Controller:
     """Design a controller for ``model`` by the registered ``method``.
 
     Parameters
@@ -84,6 +87,13 @@ def tune(model: Model | None, method: str, controller: str | None = None, option
         Sample time: the rules add Ts/2 to the delay, and the controller gets a discrete form.
     relay : dict, optional
         The document's relay section (Ku, Tu) for the ultimate-point rules.
+    document : dict, optional
+        The whole document, for methods that read more of it (``model.covariance``, the
+        previous ``controller``): ``opts.extra["document"]``.
+    progress : callable, optional
+        Called with a step dict by methods that run long (``optimal --set robust``):
+        ``opts.extra["progress"]``; None (the default) is silent. The command line passes a
+        :class:`pidtune.progress.Progress` when standard error is a terminal.
 
     Returns
     -------
@@ -97,19 +107,63 @@ def tune(model: Model | None, method: str, controller: str | None = None, option
     if model is not None and m.structures is not None and model.kind not in m.structures \
             and model.structure not in m.structures:
         raise OptionError(f"method {method!r} accepts models {', '.join(m.structures)}, not {model.structure!r}")
-    if model is None and not any(o.name == "source" for o in m.options):
+    if model is None and not m.model_optional and not any(o.name == "source" for o in m.options):
         raise DocumentError(f"method {method!r} needs a model section; with only a relay section (Ku, Tu) "
                             f"use zn-ultimate or tyreus-luyben")
-    if ts is not None and not ts > 0:
-        raise OptionError(f"--ts {ts}: the sample time must be > 0")
+    if ts is not None and not (ts > 0 and math.isfinite(ts)):
+        raise OptionError(f"--ts {ts}: the sample time must be a finite number > 0")
     values, common = _split_options(m, dict(options or {}))
-    opts = Options(values, controller=ctype, ts=ts, relay=relay)
+    opts = Options(values, controller=ctype, ts=ts, relay=relay,
+                   extra={"document": document or {}, "progress": progress})
     ctrl = m.func(model, opts)
     ctrl.method = method
     if ctrl.is_pid:
         ctrl.type = ctype
         _finish(ctrl, common, ts)
+    if model is not None:
+        check_stable(model, ctrl, method, dict(options or {}))
     return ctrl
+
+
+def check_stable(model: Model, ctrl: Controller, method: str, options: dict | None = None) -> None:
+    """A continuous design must stabilise the model: :class:`DesignError` otherwise.
+
+    Stability of the loop broken at the plant input (exact, delay included: the
+    characteristic roots without delay, the Nyquist criterion with one; see
+    :func:`pidtune.margins.closed_loop_stable`). The discrete form at ``--ts`` is not
+    judged here: a sample time too long for a good design is the report's finding.
+    """
+    import numpy as np
+
+    from ..margins import closed_loop_stable, loop_transfer
+
+    try:
+        if (ctrl.is_pid or ctrl.extra.get("dynamic")) and model.kind == "ss":
+            # C(s) G(s) from the model's own transfer function: loop_transfer's minimal
+            # realisation (slycot tb01pd) crashed the process on an ill-scaled ss model
+            cn, cd = ctrl.transfer_function()
+            gn, gd, delay = model.tf()
+            num, den = np.polymul(cn, gn), np.polymul(cd, gd)
+        else:
+            num, den, delay = loop_transfer(model, ctrl)
+    except DocumentError:      # an observer measuring several outputs: no single loop to judge;
+        return                 # its design placed every closed-loop pole itself
+    if not all(np.all(np.isfinite(p)) for p in (num, den)):
+        raise DesignError(f"method {method!r} gave a controller with NaN or infinite gains for this "
+                          f"model; check the model and the options")
+    if closed_loop_stable(num, den, delay):
+        return
+    given = {k: v for k, v in (options or {}).items() if v is not None}
+    where = f" with {', '.join(f'{k}={v}' for k, v in given.items())}" if given else ""
+    if delay == 0:
+        roots = np.roots(np.polyadd(den, num))
+        worst = roots[np.argmax(roots.real)] if roots.size else 0.0
+        why = f"a closed-loop pole at {worst.real:.4g}{worst.imag:+.4g}j"
+    else:
+        why = "the Nyquist curve encircles -1 (exact delay)"
+    raise DesignError(f"method {method!r}{where} gives an unstable closed loop on this model ({why}): "
+                      f"ask for more margin or a slower loop (see pidtune methods), or choose another "
+                      f"method")
 
 
 def _finish(ctrl: Controller, common: dict, ts: float | None) -> None:
@@ -134,10 +188,14 @@ def _finish(ctrl: Controller, common: dict, ts: float | None) -> None:
 
 
 def tune_document(doc: dict, method: str, controller: str | None = None, options: dict | None = None,
-                  ts: float | None = None) -> dict:
+                  ts: float | None = None, progress: Callable[[dict], None] | None = None,
+                  record: dict | None = None) -> dict:
     """A copy of ``doc`` with its ``controller`` section designed by ``method``.
 
-    The model section is completed (tf, ss) and a ``tune`` provenance entry is appended.
+    The model section is completed (tf, ss) and a ``tune`` provenance entry is appended,
+    with ``record`` (default: ``options``) as the options; arrays among them (a logged
+    experiment given in memory) are recorded by their size, other objects by their name.
+    ``progress`` goes to :func:`tune`. Reads and writes no file.
     """
     out = copy.deepcopy(doc)
     relay = out.get("relay") if isinstance(out.get("relay"), dict) else None
@@ -145,12 +203,27 @@ def tune_document(doc: dict, method: str, controller: str | None = None, options
     if out.get("model") is not None:
         model = Model.from_section(out["model"])
         out["model"] = {**out["model"], **model.to_section()}
-    elif relay is None:
+    elif relay is None and not get_method(method).model_optional:
         raise DocumentError("the document has no model section (nor a relay section with Ku, Tu): run "
                             "pidtune identify first, or give a model by hand (structure and params)")
-    ctrl = tune(model, method, controller, options, ts, relay)
+    ctrl = tune(model, method, controller, options, ts, relay, document=out, progress=progress)
     out["controller"] = ctrl.to_section()
-    prov = {"method": method, "controller": ctrl.type, **dict(options or {})}
+    prov = {"method": method, "controller": ctrl.type, **_recorded(dict((options if record is None else record) or {}))}
     if ts is not None:
         prov["ts"] = ts
     return add_provenance(out, "tune", prov)
+
+
+def _recorded(value):
+    """``value`` as provenance records it: plain data as is, an array by its size, an object by its name."""
+    import numpy as np
+
+    if isinstance(value, dict):
+        return {k: _recorded(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_recorded(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return f"<array of {value.size}>"
+    if value is None or isinstance(value, (bool, int, float, str, np.generic)):
+        return value
+    return str(getattr(value, "name", type(value).__name__))
