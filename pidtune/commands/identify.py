@@ -18,13 +18,20 @@ def _options(func):
     """The identify options, in --help's order (reading, the model, the experiment, the fit)."""
     opts = [
         click.option("--model", "-m", default="fopdt", show_default=True,
-                     help="Structure: fopdt, sopdt, sopdt-u, sopdt-z, ipdt, fopdt-i, tf:NP,NZ."),
+                     help="Structure: fopdt, sopdt, sopdt-u, sopdt-z, ipdt, fopdt-i, tf:NP,NZ; or auto "
+                          "(fit every one, tf up to order 3, and choose: model.selection ranks them)."),
+        click.option("--criterion", default=None, metavar="aic|bic|fpe|validation",
+                     help="How --model auto chooses (default bic; validation, the --validate log's "
+                          "fit, when --validate is given)."),
         click.option("--kind", type=click.Choice(["auto", "step", "relay"]), default="auto",
                      show_default=True, help="Experiment kind; auto detects a relay test from the input."),
         click.option("--time", "time_col", default=None, help="Time column (default: t, time, timestamp)."),
         click.option("--input", "input_col", default=None,
                      help="Input column (default: u, input, op, mv, cv)."),
         click.option("--output", "output_col", default=None, help="Output column (default: y, output, pv)."),
+        click.option("--column", "column_items", multiple=True, metavar="ROLE=NAME",
+                     help="Column of a role (time, input, output, setpoint: r, sp, setpoint, ref by "
+                          "default); repeatable."),
         click.option("--time-unit", type=click.Choice(["auto", "s", "ms", "min", "h"]), default="auto",
                      show_default=True, help="Unit of a numeric time column; auto is seconds, or ms for "
                                              "epoch-millisecond stamps (ISO 8601 times are read as instants)."),
@@ -69,6 +76,23 @@ def _options(func):
                      help="Refuse a model whose fit percent is below this (it explains almost nothing)."),
         click.option("--exclude-clipped", is_flag=True,
                      help="Fit without the samples where the output is clipped (instead of refusing the log)."),
+        click.option("--closed-loop", "closed_loop", default=None, metavar="DOC",
+                     help="DATA is a log of a running loop (t, r, y, u) under the controller section "
+                          "of DOC (form, filter, setpoint weights, limits, anti-windup, discrete Ts)."),
+        click.option("--kp", type=float, default=None, help="Running controller's gain Kc (Kp); "
+                                                              "implies a closed-loop log."),
+        click.option("--ti", type=float, default=None, help="Its integral time Ti, s (ideal form)."),
+        click.option("--td", type=float, default=None, help="Its derivative time Td, s (ideal form)."),
+        click.option("--ki", type=float, default=None, help="Its integral gain Ki, 1/s (parallel form)."),
+        click.option("--kd", type=float, default=None, help="Its derivative gain Kd, s (parallel form)."),
+        click.option("--tf", type=float, default=None, help="Its derivative filter time constant Tf, s."),
+        click.option("--b", type=float, default=None, help="Its setpoint weight on P (default 1)."),
+        click.option("--limits", default=None, metavar="MIN,MAX", help="Its actuator limits on u."),
+        click.option("--controller-ts", "controller_ts", type=float, default=None, metavar="TS",
+                     help="It was digital (Tustin) at this sample time, s."),
+        click.option("--estimator", default=None, metavar="oe|direct",
+                     help="Closed-loop estimator: oe (default; the loop simulated with the controller, "
+                          "y fitted) or direct (u -> y as if open loop: biased by fed-back noise)."),
     ]
     for opt in reversed(opts):
         func = opt(func)
@@ -79,10 +103,17 @@ def _options(func):
 @click.argument("data", metavar="DATA...", nargs=-1, required=True)
 @_options
 @output_options
-def identify(data, out, fmt, time_col, input_col, output_col, no_header, **options):
+def identify(data, out, fmt, time_col, input_col, output_col, column_items, no_header, **options):
     """Fit a continuous-time model to the step or relay test in DATA (a log file, or - for
     stdin). Several DATA files of one plant give one model fitted to all of them (each
     with its own offsets and initial state) and each one's fit percent.
+
+    --model auto fits every structure and tf:NP,NZ up to order 3 (with and without
+    delay), drops those that are another in disguise, and chooses by BIC (--criterion);
+    model.selection lists each with its parameters, cost, AIC, BIC, fit percent and why
+    it was dropped, best first. A log of a running loop (setpoint r, output y, controller
+    output u) with the running controller (--closed-loop DOC or --kp/--ti/--td, --ki/--kd)
+    is fitted in closed loop; the controller must reproduce the logged u.
 
     DATA is a CSV as plants and spreadsheets write it (delimiter and decimal comma detected,
     # comments, a units row, .gz/.bz2/.xz/.zip) or Parquet (with pidtune[parquet]).
@@ -106,11 +137,17 @@ def identify(data, out, fmt, time_col, input_col, output_col, no_header, **optio
       pidtune identify log.csv --window 100:900 --exclude 300:350 --outliers
       pidtune identify run1.csv run2.csv --validate run3.csv  # one model, two experiments
       pidtune identify raw.csv --no-header --names t,u,y
+      pidtune identify log.csv --model auto                  # ranked candidates in model.selection
+      pidtune identify log.csv --model auto --criterion aic --validate other.csv
+      pidtune identify loop_log.csv --closed-loop running.yaml   # t, r, y, u under that controller
+      pidtune identify loop_log.csv --kp 2.1 --ti 35 --model auto --estimator oe
+      pidtune identify loop_log.csv --kp 1 --ki 0.125 --column setpoint=SP --limits 0,100
     """
+    from ..identify.options import parse_columns
     from ..identify.pipeline import identify_document
     from ..identify.progress import terminal_progress
 
-    columns = {k: v for k, v in (("time", time_col), ("input", input_col), ("output", output_col)) if v}
+    columns = parse_columns(column_items, time=time_col, input=input_col, output=output_col)
     hook = terminal_progress()
     try:
         doc = identify_document(list(data), columns=columns, header=not no_header, progress=hook,

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field, fields
 from ..errors import OptionError
 
 __all__ = ["IdentifyOptions", "identify_options", "parse_interval", "MIN_FIT", "INITIAL", "LOSSES",
-           "PER_LOG"]
+           "PER_LOG", "CRITERIA", "ESTIMATORS", "GAINS", "ROLES", "parse_columns"]
 
 #: Default min_fit: a model explaining less than half of the output's variation is no model.
 MIN_FIT = 50.0
@@ -33,6 +33,16 @@ KINDS = ("auto", "step", "relay")
 TIME_UNITS = ("auto", "s", "ms", "min", "h")
 #: Options given once for every log or once per log.
 PER_LOG = ("u_before", "y_before", "step_time", "window")
+#: The roles of a log's columns (``--column ROLE=NAME``; the setpoint of a closed-loop log).
+ROLES = ("time", "input", "output", "setpoint")
+#: ``--criterion`` of ``--model auto`` (those of :mod:`pidtune.identify.select`, not imported: start-up).
+CRITERIA = ("aic", "bic", "fpe", "validation")
+#: ``--estimator`` of a closed-loop log, and the library's name of each.
+ESTIMATORS = {"oe": "output-error", "output-error": "output-error", "direct": "direct"}
+#: The running controller's gains on the command line: ideal (kp, ti, td) or parallel (kp, ki, kd).
+GAINS = ("kp", "ti", "td", "ki", "kd")
+#: What else describes a controller given by its gains (filter, setpoint weight, limits, Ts).
+GAIN_EXTRAS = ("tf", "b", "limits", "controller_ts")
 
 
 @dataclass
@@ -60,6 +70,49 @@ class IdentifyOptions:
     min_fit: float = MIN_FIT
     exclude_clipped: bool = False
     validate: str | None = None
+    criterion: str | None = None
+    # the running controller of a closed-loop log: a document with a controller section (its
+    # path) or the section itself, or its gains (GAINS, GAIN_EXTRAS)
+    closed_loop: object = None
+    estimator: str = "oe"
+    kp: float | None = None
+    ti: float | None = None
+    td: float | None = None
+    ki: float | None = None
+    kd: float | None = None
+    tf: float | None = None
+    b: float | None = None
+    limits: list | None = None
+    controller_ts: float | None = None
+
+    @property
+    def closed(self) -> bool:
+        """A closed-loop log: the running controller is described (a document or gains)."""
+        return self.closed_loop is not None or any(getattr(self, g) is not None for g in GAINS)
+
+    def gains_section(self) -> dict | None:
+        """The ``controller`` section of gains given on the command line (None without)."""
+        if not any(getattr(self, g) is not None for g in GAINS):
+            return None
+        kp = self.kp or 0.0
+        if self.ti is not None or self.td is not None:
+            ti, td = (math.inf if self.ti is None else self.ti), (self.td or 0.0)
+            ki, kd = (0.0 if math.isinf(ti) else kp / ti), kp * td
+            section = {"ideal": {"Kc": kp, "Ti": ti, "Td": td}}
+        else:
+            ki, kd = self.ki or 0.0, self.kd or 0.0
+            section = {"gains": {"Kp": kp, "Ki": ki, "Kd": kd}}
+        kind = "p" + ("i" if ki else "") + ("d" if kd else "")
+        out = {"method": "running", "type": kind, **section}
+        if self.tf is not None:
+            out["Tf"] = self.tf
+        if self.b is not None:
+            out["b"] = self.b
+        if self.limits is not None:
+            out["limits"] = {"min": self.limits[0], "max": self.limits[1]}
+        if self.controller_ts is not None:
+            out["discrete"] = {"Ts": self.controller_ts, "method": "tustin"}
+        return out
 
     def for_log(self, j: int) -> dict:
         """What is known about log ``j``: ``{u_before, y_before, step_time, window}``."""
@@ -100,6 +153,20 @@ class IdentifyOptions:
             if value != getattr(defaults, f.name) and value not in ({}, []):
                 out[f.name] = value
         return out
+
+
+def parse_columns(items, **named) -> dict:
+    """``--column ROLE=NAME`` items and the ``--time/--input/--output`` names as ``{role: column}``."""
+    out = {k: v for k, v in named.items() if v}
+    for item in items or ():
+        role, sep, col = str(item).partition("=")
+        role = role.strip().lower()
+        if not sep or role not in ROLES or not col.strip():
+            raise OptionError(f"--column {item!r}: give ROLE=NAME with ROLE one of {', '.join(ROLES)}")
+        if role in out and out[role] != col.strip():
+            raise OptionError(f"--column {item!r}: the {role} column is already {out[role]!r}")
+        out[role] = col.strip()
+    return out
 
 
 def _number(value, what: str) -> float:
@@ -176,7 +243,10 @@ def identify_options(n_logs: int = 1, *, prefix: str = "--", **given) -> Identif
     given = {k: v for k, v in given.items() if v is not None}
     opts = IdentifyOptions(n_logs=n_logs)
     opts.model = str(given.get("model", opts.model))
-    parse_structure(opts.model)                  # an unknown structure fails before any work
+    if opts.model.strip().lower() == "auto":
+        opts.model = "auto"                      # every candidate structure (pidtune.identify.select)
+    else:
+        parse_structure(opts.model)              # an unknown structure fails before any work
     opts.kind = _choice(given.get("kind", opts.kind), KINDS, name("kind"))
     opts.time_unit = _choice(given.get("time_unit", opts.time_unit), TIME_UNITS, name("time_unit"))
     opts.initial = _choice(given.get("initial", opts.initial), INITIAL, name("initial"))
@@ -206,9 +276,80 @@ def identify_options(n_logs: int = 1, *, prefix: str = "--", **given) -> Identif
     if isinstance(exclude, str) or (isinstance(exclude, (list, tuple)) and _is_pair(exclude)):
         exclude = [exclude]
     opts.exclude = [parse_interval(v, name("exclude")) for v in exclude]
+    _closed_loop_options(opts, given, name)
     if any(s is not None for s in opts.step_time):
         missing = [j for j, (s, u) in enumerate(zip(opts.step_time, opts.u_before)) if s is not None and u is None]
         if missing:
             raise OptionError(f"{name('step_time')} needs {name('u_before')}: the input level before "
                               f"the step")
     return opts
+
+
+def _closed_loop_options(opts: IdentifyOptions, given: dict, name) -> None:
+    """``criterion`` (of ``--model auto``), the running controller and ``estimator``, checked."""
+    if "criterion" in given:
+        crit = str(given["criterion"]).lower()
+        opts.criterion = _choice(crit, CRITERIA, name("criterion"))
+        if opts.model != "auto":
+            raise OptionError(f"{name('criterion')} {crit}: ranks the candidates of --model auto; give "
+                              f"{name('model')} auto (or leave {name('criterion')} out)")
+        if crit == "validation" and not opts.validate:
+            raise OptionError(f"{name('criterion')} validation needs a second log: give "
+                              f"{name('validate')} OTHER.csv")
+    for key in GAINS + ("tf", "b", "controller_ts"):
+        if key in given:
+            setattr(opts, key, _number(given[key], name(key)))
+    if "limits" in given:
+        opts.limits = _limits(given["limits"], name("limits"))
+    if "closed_loop" in given:
+        cl = given["closed_loop"]
+        if not isinstance(cl, (str, dict)) or cl in ("", {}):
+            raise OptionError(f"{name('closed_loop')}: give a document with a controller section (its "
+                              f"path) or the controller section itself")
+        opts.closed_loop = cl
+    gains = [g for g in GAINS if getattr(opts, g) is not None]
+    extras = [g for g in GAIN_EXTRAS if getattr(opts, g) is not None]
+    flag = lambda keys: "/".join(name(k) for k in keys)                     # noqa: E731
+    if gains and opts.closed_loop is not None:
+        raise OptionError(f"{flag(gains)} and {name('closed_loop')} both describe the running controller: "
+                          f"give one of them")
+    if extras and not gains:
+        raise OptionError(f"{flag(extras)} describe{'s' if len(extras) == 1 else ''} a controller given by "
+                          f"its gains: give {name('kp')} (with {name('closed_loop')} DOC, put them in its "
+                          f"controller section)")
+    ideal = [g for g in ("ti", "td") if getattr(opts, g) is not None]
+    parallel = [g for g in ("ki", "kd") if getattr(opts, g) is not None]
+    if ideal and parallel:
+        raise OptionError(f"{flag(ideal)} (ideal form) and {flag(parallel)} (parallel form) give the gains "
+                          f"twice: use {name('kp')} {flag(['ti', 'td'])}, or {name('kp')} {flag(['ki', 'kd'])}")
+    if ideal and opts.kp is None:
+        raise OptionError(f"{flag(ideal)} need {name('kp')}: the ideal form is Kc (1 + 1/(Ti s) + Td s), "
+                          f"Kc given by {name('kp')}")
+    if opts.ti is not None and not opts.ti > 0:
+        raise OptionError(f"{name('ti')} {opts.ti:g}: the integral time must be > 0 s (leave it out for "
+                          f"no integral action)")
+    for key in ("td", "tf", "controller_ts"):
+        value = getattr(opts, key)
+        if value is not None and (value < 0 or (key == "controller_ts" and value == 0)):
+            raise OptionError(f"{name(key)} {value:g}: give a time {'> 0' if key == 'controller_ts' else '>= 0'} s")
+    if gains and not any(getattr(opts, g) for g in ("kp", "ki", "kd")):
+        raise OptionError(f"{flag(gains)}: every gain is zero; give the gains the loop ran with")
+    if "estimator" in given:
+        est = str(given["estimator"]).lower()
+        if est not in ESTIMATORS:
+            raise OptionError(f"{name('estimator')} {est!r}: use oe (closed-loop output error) or direct")
+        if not opts.closed:
+            raise OptionError(f"{name('estimator')} {est}: works on a closed-loop log; describe the running "
+                              f"controller with {name('closed_loop')} DOC or {name('kp')} ...")
+        opts.estimator = "oe" if ESTIMATORS[est] == "output-error" else "direct"
+
+
+def _limits(value, what: str) -> list:
+    """``"MIN,MAX"`` or a pair as ``[MIN, MAX]`` (MIN < MAX)."""
+    items = value.split(",") if isinstance(value, str) else value
+    if not isinstance(items, (list, tuple)) or len(items) != 2:
+        raise OptionError(f"{what} {value!r}: give MIN,MAX (the actuator limits, e.g. 0,100)")
+    lo, hi = (_number(v, what) for v in items)
+    if not lo < hi:
+        raise OptionError(f"{what} {value!r}: the lower limit must be below the upper")
+    return [lo, hi]

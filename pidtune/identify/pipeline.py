@@ -29,7 +29,8 @@ import numpy as np
 from ..errors import DataError, OptionError
 from .options import MIN_FIT, IdentifyOptions, identify_options
 
-__all__ = ["identify_document", "load_logs", "fit_logs", "model_document", "Log", "MIN_FIT"]
+__all__ = ["identify_document", "load_logs", "fit_logs", "select_or_fit", "log_records", "model_document", "Log",
+           "MIN_FIT"]
 
 
 @dataclass
@@ -61,6 +62,9 @@ def identify_document(data, model: str = "fopdt", kind: str = "auto", delay: boo
         raise OptionError("no log given: name at least one DATA file (or - for standard input)")
     opts = identify_options(len(sources), prefix=prefix, model=model, kind=kind, delay=delay,
                             columns=columns, time_unit=time_unit, validate=validate, **options)
+    if opts.closed:                     # a log of a running loop, with its controller
+        from .pipeline_loop import closed_loop_document
+        return closed_loop_document([str(s) for s in sources], opts, provenance, progress)
     logs = load_logs([str(s) for s in sources], opts)
     return model_document(logs, opts, provenance, progress)
 
@@ -163,21 +167,35 @@ def _clipped(exp, exclude: bool, u_before, in_cost=None) -> np.ndarray | None:
     return mask
 
 
+def log_records(logs: list[Log], opts: IdentifyOptions) -> list:
+    """Each log as a :class:`~pidtune.identify.Record`: what the fit knows about it."""
+    from . import Record
+
+    return [Record(log.exp.t, log.exp.u, log.exp.y, u_before=log.known["u_before"],
+                   y_before=log.known["y_before"], step_time=log.known["step_time"],
+                   initial=opts.initial, window=log.known["window"], exclude=list(opts.exclude),
+                   name=log.exp.source, t_origin=log.exp.t0,
+                   weights=None if log.clipped is None else (~log.clipped).astype(float))
+            for log in logs]
+
+
 def fit_logs(logs: list[Log], opts: IdentifyOptions, progress: Callable[[dict], None] | None = None):
     """One model fitted to every log (module docstring, step 2): a :class:`FitResult`."""
-    from . import Record, fit_records
+    return select_or_fit(logs, opts, progress)[0]
 
-    records = []
-    for log in logs:
-        exp, known = log.exp, log.known
-        records.append(Record(exp.t, exp.u, exp.y, u_before=known["u_before"],
-                              y_before=known["y_before"], step_time=known["step_time"],
-                              initial=opts.initial, window=known["window"], exclude=list(opts.exclude),
-                              name=exp.source, t_origin=exp.t0,
-                              weights=None if log.clipped is None else (~log.clipped).astype(float)))
+
+def select_or_fit(logs: list[Log], opts: IdentifyOptions, progress: Callable[[dict], None] | None = None):
+    """``(fit, selection)``: the fit of ``opts.model``, or with ``--model auto`` the chosen
+    candidate's fit and the ``model.selection`` section (:func:`.pipeline_auto.select_logs`)."""
+    from . import fit_records
+
+    records = log_records(logs, opts)
     try:
+        if opts.model == "auto":
+            from .pipeline_auto import select_logs
+            return select_logs(records, opts, progress)
         return fit_records(records, opts.model, opts.delay, loss=opts.loss, outliers=opts.outliers,
-                           progress=progress)
+                           progress=progress), None
     except DataError as exc:
         if len(logs) == 1 and not str(exc).startswith(logs[0].exp.source):
             raise DataError(f"{logs[0].exp.source}: {exc}") from exc
@@ -195,21 +213,26 @@ def model_document(logs: list[Log], opts: IdentifyOptions, provenance: dict | No
     add_provenance(doc, "identify", {**opts.provenance(), **(provenance or {})},
                    input_sha256=first.sha256, inputs=inputs)
     if first.kind == "relay":
+        if opts.model == "auto":
+            raise OptionError(f"{first.source} is a relay test: --model auto ranks fits of step tests and "
+                              f"closed-loop logs; give a structure (e.g. --model fopdt) or --kind step")
         from .relay_fit import identify_relay
         doc["experiment"] = first.to_section()
         doc.update(identify_relay(first, opts.model, opts.delay))
     else:
-        fit = fit_logs(logs, opts, progress)
+        fit, selection = select_or_fit(logs, opts, progress)
         if hasattr(progress, "done"):
             progress.done()               # end the progress line before any warning
         _excluded(logs, fit.excluded)
         doc["experiment"] = _experiment_section(logs)
         doc["model"] = fit.to_section()
+        if selection is not None:
+            doc["model"]["selection"] = selection
         if len(logs) > 1:
             for e in doc["model"]["experiments"]:
                 e["source"] = e.pop("name")
     _warn(logs, doc["model"])
-    _check_fit(logs, doc["model"], opts.model, opts.min_fit)
+    _check_fit(logs, doc["model"], doc["model"].get("structure", opts.model), opts.min_fit)
     if opts.validate:
         _validate(doc, opts)
     return doc
