@@ -332,6 +332,11 @@ def _closed_loop_options(opts: IdentifyOptions, given: dict, name) -> None:
         value = getattr(opts, key)
         if value is not None and (value < 0 or (key == "controller_ts" and value == 0)):
             raise OptionError(f"{name(key)} {value:g}: give a time {'> 0' if key == 'controller_ts' else '>= 0'} s")
+    derivative = [g for g in ("td", "kd") if getattr(opts, g)]
+    if derivative and opts.tf is None and opts.controller_ts is None:
+        raise OptionError(f"{flag(derivative)}: give the derivative filter {name('tf')} the controller ran "
+                          f"with (an unfiltered derivative cannot be simulated against a log), or "
+                          f"{name('controller_ts')} for a digital one")
     if gains and not any(getattr(opts, g) for g in ("kp", "ki", "kd")):
         raise OptionError(f"{flag(gains)}: every gain is zero; give the gains the loop ran with")
     if "estimator" in given:

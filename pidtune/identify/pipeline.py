@@ -262,11 +262,14 @@ def _excluded(logs: list[Log], entries: list[dict]) -> None:
 
 def _warn(logs: list[Log], section: dict) -> None:
     """Each note on the model as one warning line on standard error (the CLI prints them)."""
+    _warn_notes(logs[0].exp.source + (f" (and {len(logs) - 1} more)" if len(logs) > 1 else ""), section)
+
+
+def _warn_notes(where: str, section: dict) -> None:
     from ..experiment import PidtuneWarning
 
-    where = logs[0].exp.source + (f" (and {len(logs) - 1} more)" if len(logs) > 1 else "")
     for note in section.get("notes", []):
-        warnings.warn(f"{where}: {section['structure']} model: {note}", PidtuneWarning, stacklevel=3)
+        warnings.warn(f"{where}: {section['structure']} model: {note}", PidtuneWarning, stacklevel=4)
 
 
 def _check_fit(logs: list[Log], section: dict, model: str, min_fit: float) -> None:

@@ -1,0 +1,176 @@
+"""``pidtune identify LOG --closed-loop DOC`` and ``--kp/--ti/--td``, ``--ki/--kd`` as a user runs them.
+
+The logs are written to CSV here from the independent fine-grid simulation of a PI loop
+(tests/closed_loop_reference.py: plant, delay buffer and PI integrated at dt = 0.01 s, the
+measurement noise held over each log sample), around a working point (setpoint about 50,
+the plant's rest input 10). An estimate is right when the truth is within 3 stderr; the
+document's fit percent is recomputed by running the identified plant in the same
+independent simulation.
+"""
+import numpy as np
+import pytest
+import yaml
+
+from closed_loop_reference import setpoint_sequence, simulate_pi_loop
+from helpers import assert_one_line_error, run_in_process
+
+PLANT = {"K": 1.5, "T1": 8.0, "T2": 3.0, "L": 2.0}
+KP, TI = 1.0, 8.0
+TS = 0.25
+T = np.arange(0.0, 450.0, TS)
+R0, U0 = 50.0, 10.0
+R = R0 + setpoint_sequence(T, [0.0, 1.0, 0.3, 1.2, 0.5], [10, 120, 230, 340])   # steps of 1: noise in % of it
+
+
+def write_loop(path, seed=0, noise=0.05, header="t,r,y,u", t=T, r=R, **kw):
+    y, u = simulate_pi_loop(t, r, PLANT, KP, TI, noise=noise, seed=seed, y0=R0, u0=U0, **kw)
+    path.write_text(header + "\n" + "".join(f"{a:.10g},{b:.10g},{c:.10g},{d:.10g}\n"
+                                            for a, b, c, d in zip(t, r, y, u)))
+    return y, u
+
+
+def running_doc(path, section="{type: pi, ideal: {Kc: 1.0, Ti: 8.0}}"):
+    path.write_text(f"controller: {section}\n")
+    return path
+
+
+def identify(capsys, *args):
+    r = run_in_process(capsys, "identify", *args)
+    assert r.returncode == 0, r.stderr
+    return yaml.safe_load(r.stdout), r.stderr
+
+
+def within(model, k=3.0, names=PLANT):
+    for n in names:
+        sd = model["stderr"][n]
+        assert sd is not None and sd > 0, n
+        assert abs(model["params"][n] - PLANT[n]) <= k * sd, (n, model["params"][n], PLANT[n], sd)
+
+
+def reference_fit(model, y, t=T, r=R):
+    """Fit percent of the identified sopdt run in the independent loop simulation (no noise)."""
+    p = dict(model["params"])
+    p["L"] = round(p["L"] / 0.01) * 0.01                 # the reference's delay is whole steps of 0.01 s
+    yhat, _ = simulate_pi_loop(t, r, p, KP, TI, y0=model["offsets"]["y0"], u0=model["offsets"]["u0"])
+    return 100 * (1 - np.linalg.norm(y - yhat) / np.linalg.norm(y - y.mean()))
+
+
+def test_output_error_from_a_controller_document(tmp_path, capsys):
+    log, other = tmp_path / "loop.csv", tmp_path / "loop2.csv"
+    y, u = write_loop(log, seed=0)
+    y2, _ = write_loop(other, seed=1)
+    doc, _ = identify(capsys, log, "--closed-loop", running_doc(tmp_path / "running.yaml"), "--model", "sopdt",
+                      "--validate", other)
+    m, exp = doc["model"], doc["experiment"]
+    assert exp["kind"] == "closed-loop" and exp["columns"] == {"time": "t", "setpoint": "r", "output": "y",
+                                                               "input": "u"}
+    assert [c["time"] for c in exp["setpoint_changes"]] == [10, 120, 230, 340]
+    within(m)
+    cl = m["closed_loop"]
+    assert cl["estimator"] == "output-error" and cl["controller_source"].endswith("running.yaml")
+    assert cl["controller"]["gains"] == {"Kp": KP, "Ki": KP / TI, "Kd": 0.0}
+    chk = cl["controller_check"]
+    assert chk["passed"] and chk["implied"]["Kp"] == pytest.approx(KP, rel=0.01)
+    assert chk["implied"]["Ki"] == pytest.approx(KP / TI, rel=0.01)
+    assert cl["saturated_samples"] == 0
+    assert m["fit_percent"] == pytest.approx(reference_fit(m, y), abs=0.2)
+    assert m["offsets"]["y0"] == pytest.approx(R0, abs=0.05)
+    # the second log of the same loop: the model run in it, the offset re-solved
+    assert m["validation"]["other_log"]["fit_percent"] == pytest.approx(reference_fit(m, y2), abs=0.3)
+    assert doc["provenance"][-1]["options"]["estimator"] == "oe"
+
+
+def test_gains_in_ideal_and_parallel_form_give_the_same_fit(tmp_path, capsys):
+    log = tmp_path / "loop.csv"
+    write_loop(log, seed=2)
+    ideal, _ = identify(capsys, log, "--kp", KP, "--ti", TI, "--model", "sopdt")
+    parallel, _ = identify(capsys, log, "--kp", KP, "--ki", KP / TI, "--kd", 0, "--model", "sopdt")
+    within(ideal["model"])
+    for k in PLANT:
+        assert ideal["model"]["params"][k] == pytest.approx(parallel["model"]["params"][k], rel=1e-9)
+    assert ideal["model"]["closed_loop"]["controller_source"] == "command line"
+    assert ideal["model"]["closed_loop"]["controller"]["ideal"] == {"Kc": KP, "Ti": TI, "Td": 0.0}
+
+
+def test_auto_on_a_closed_loop_log(tmp_path, capsys):
+    """--model auto with the setpoint column named by --column: the true structure chosen."""
+    log = tmp_path / "loop.csv"
+    write_loop(log, seed=3, header="t,ref_temp,y,u")
+    doc, _ = identify(capsys, log, "--kp", KP, "--ti", TI, "--model", "auto", "--column", "setpoint=ref_temp")
+    m = doc["model"]
+    assert m["structure"] == "sopdt" and m["selection"]["chosen"]["structure"] == "sopdt"
+    assert m["closed_loop"]["estimator"] == "output-error" and m["closed_loop"]["controller_check"]["passed"]
+    within(m)
+    kept = [r for r in m["selection"]["candidates"] if r["dropped"] is None]
+    assert [r["bic"] for r in kept] == sorted(r["bic"] for r in kept) and len(kept) >= 5
+    assert doc["experiment"]["columns"]["setpoint"] == "ref_temp"
+
+
+def test_direct_estimator_is_recorded_with_its_caveat(tmp_path, capsys):
+    log = tmp_path / "loop.csv"
+    write_loop(log, seed=4)
+    doc, err = identify(capsys, log, "--kp", KP, "--ti", TI, "--model", "sopdt", "--estimator", "direct")
+    m = doc["model"]
+    assert m["closed_loop"]["estimator"] == "direct" and m["closed_loop"]["controller_check"]["passed"]
+    assert "biased" in " ".join(m["notes"]) and "biased" in err
+    within(m)                  # 5% white noise held over each sample: small, the direct fit is fine here
+
+
+def test_digital_controller_as_it_ran(tmp_path, capsys):
+    t2, r2 = T[::2], R[::2]
+    log = tmp_path / "digital.csv"
+    write_loop(log, seed=3, t=t2, r=r2, digital_Ts=0.5)
+    doc, _ = identify(capsys, log, "--kp", KP, "--ti", TI, "--controller-ts", 0.5, "--model", "sopdt")
+    m = doc["model"]
+    assert m["closed_loop"]["controller_check"]["rms_mismatch"] < 1e-6      # u reproduced: as it ran
+    assert m["closed_loop"]["controller"]["discrete"]["Ts"] == 0.5
+    within(m)
+
+
+def test_saturated_actuator_is_simulated(tmp_path, capsys):
+    log = tmp_path / "sat.csv"
+    _, u = write_loop(log, seed=5, limits=(U0 - 0.1, U0 + 1.2))
+    assert np.mean((u <= U0 - 0.1 + 1e-9) | (u >= U0 + 1.2 - 1e-9)) > 0.02          # it did saturate
+    doc, _ = identify(capsys, log, "--kp", KP, "--ti", TI, "--limits", f"{U0 - 0.1},{U0 + 1.2}", "--model", "sopdt")
+    cl = doc["model"]["closed_loop"]
+    assert cl["controller_check"]["passed"] and cl["saturated_samples"] > 0
+    assert cl["controller"]["limits"] == {"min": U0 - 0.1, "max": U0 + 1.2}
+
+
+@pytest.mark.parametrize("gains, said", [(["--kp", 2 * KP, "--ti", TI], "Kp = 2"),
+                                         (["--kp", KP, "--ti", TI / 60], "Ki = 7.5")])    # Ti in minutes
+def test_wrong_controller_is_one_line(tmp_path, capsys, gains, said):
+    log = tmp_path / "loop.csv"
+    write_loop(log, seed=0)
+    r = run_in_process(capsys, "identify", log, *gains, "--model", "sopdt")
+    line = assert_one_line_error(r, str(log), "does not reproduce the logged u", said, "implies Kp = 0.99")
+    assert r.stdout == "" and "Traceback" not in line
+
+
+def test_bad_closed_loop_inputs_are_one_line(tmp_path, capsys):
+    log = tmp_path / "loop.csv"
+    write_loop(log, seed=0)
+    cases = [
+        (["--closed-loop", tmp_path / "missing.yaml"], ["missing.yaml"]),
+        (["--closed-loop", running_doc(tmp_path / "nothing.yaml", "null")], ["no controller section"]),
+        (["--closed-loop", running_doc(tmp_path / "run.yaml"), "--kp", 1], ["--kp", "--closed-loop", "one of"]),
+        (["--kp", 1, "--ti", 8, "--ki", 0.1], ["--ti", "--ki", "twice"]),
+        (["--ti", 8], ["--ti", "--kp"]),
+        (["--kp", 1, "--ti", 8, "--estimator", "ls"], ["--estimator", "'ls'", "oe"]),
+        (["--kp", 1, "--ti", 8, "--window", "0:100"], ["--window", "closed-loop"]),
+        (["--kp", 1, "--ti", 8, "--model", "auto", "--criterion", "validation", "--validate", log],
+         ["--criterion validation", "bic"]),
+        (["--kp", 1, "--ti", 8, "--limits", "5"], ["--limits", "MIN,MAX"]),
+        (["--tf", 0.5], ["--tf", "--kp"]),
+        (["--kp", 1, "--ti", 8, "--td", 2], ["--td", "--tf"]),
+    ]
+    for args, needles in cases:
+        r = run_in_process(capsys, "identify", log, *args)
+        assert_one_line_error(r, *needles)
+
+
+def test_log_without_a_setpoint_column_is_one_line(tmp_path, capsys):
+    log = tmp_path / "loop.csv"
+    write_loop(log, seed=0, header="t,ref_temp,y,u")
+    r = run_in_process(capsys, "identify", log, "--kp", KP, "--ti", TI)
+    assert_one_line_error(r, str(log), "setpoint", "--column setpoint=NAME")
