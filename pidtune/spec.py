@@ -4,6 +4,7 @@
 data: ../data/pneumatic_step.csv   # relative to the spec file (or a list: one model for all)
 columns: {time: t, input: u, output: y}
 identify: {model: tf:2,1, delay: false}   # and every identify option: u_before, window, ...
+closed_loop: running.yaml           # data is a log (t, r, y, u) of the loop under this controller
 model: {...}                        # instead of data + identify: a model given by hand
 spans: {u: [0, 100], y: [0, 250]}   # for the industrial %/% gains
 tune: {method: pole-placement, controller: pid, poles: [[-5.5, 0], [-5.5, 7.1], [-5.5, -7.1]]}
@@ -12,7 +13,9 @@ report: {horizon: 3.0, indices: [iae, ise, itae, itse]}
 
 Every key is checked against :data:`SPEC_KEYS` (a nested table: a key maps to the
 allowed Python types, or to a further table); an unknown key is an error that names
-its path (``tune.polse``) and the allowed keys. Inside ``tune``, keys other than
+its path (``tune.polse``) and the allowed keys. With ``closed_loop:`` (the running
+controller) the data are identified in closed loop, and the report shows the running
+controller beside the new one. Inside ``tune``, keys other than
 :data:`TUNE_KEYS` are the method's options and are checked against its schema. To add
 a key, add a line to the table (and handle it where the spec is used).
 """
@@ -23,7 +26,7 @@ from typing import Any
 
 import yaml
 
-from .errors import InputError, OptionError, SpecError
+from .errors import DocumentError, InputError, OptionError, SpecError
 from .paths import resolve_path
 
 __all__ = ["SPEC_KEYS", "TUNE_KEYS", "MODEL_SOURCES", "check_keys", "load_spec", "validate_spec", "resolve_path",
@@ -54,7 +57,11 @@ SPEC_KEYS: dict[str, Any] = {
                  "outliers": (bool,), "loss": (str,), "min_fit": _NUM, "exclude_clipped": (bool,),
                  # how the log is read, and a second log to validate on
                  "sep": (str,), "decimal": (str,), "header": (bool,), "names": (str, list),
-                 "validate": (str,)},
+                 "validate": (str,),
+                 # model: auto ranks by this; a closed-loop log's estimator (oe or direct)
+                 "criterion": (str,), "estimator": (str,)},
+    "closed_loop": (str, dict),    # data is a log of a running loop under this controller (a document
+                                   # with a controller section, or the section): identified in closed loop
     "model": (dict,),
     "relay": (dict,),
     "spans": {"u": (list,), "y": (list,)},
@@ -111,7 +118,10 @@ def validate_spec(spec: dict, name: str = "<spec>") -> dict:
                         f"model: a model by hand)")
     if len(given) > 1 and set(given) != {"model", "relay"}:
         raise SpecError(f"{name}: give only one of {', '.join(given)}")
-    if spec.get("identify"):
+    if "closed_loop" in spec and "data" not in spec:
+        raise SpecError(f"{name}: closed_loop (the running controller) needs data: the log of the running "
+                        f"loop (time, setpoint, output, input columns)")
+    if spec.get("identify") or spec.get("closed_loop"):
         _check_identify(spec, name)
     tune = spec.get("tune")
     if tune is not None:
@@ -147,7 +157,8 @@ def _check_identify(spec: dict, name: str) -> None:
     data = spec.get("data")
     n = len(data) if isinstance(data, list) and data else 1
     try:
-        identify_options(n, prefix="identify.", **{k: v for k, v in spec["identify"].items()})
+        identify_options(n, prefix="identify.", closed_loop=spec.get("closed_loop"),
+                         **{k: v for k, v in (spec.get("identify") or {}).items()})
     except OptionError as exc:
         raise SpecError(f"{name}: {exc}") from exc
 
@@ -204,12 +215,23 @@ def _identified(spec: dict) -> dict:
     if ident.get("validate"):
         ident["validate"] = resolve_path(spec, ident["validate"])
     ident.setdefault("model", "fopdt")
+    running = spec.get("closed_loop")
+    if isinstance(running, str):
+        running = resolve_path(spec, running)
     try:
         return identify_document(sources, columns=spec.get("columns") or {},
-                                 time_unit=spec.get("time_unit", "s"),
+                                 time_unit=spec.get("time_unit", "s"), closed_loop=running,
                                  provenance={"spec": spec.get("_name")}, prefix="identify.", **ident)
-    except OptionError as exc:
+    except (OptionError, DocumentError) as exc:
         raise SpecError(f"{name}: {exc}") from exc
+
+
+def _compared(spec: dict, doc: dict) -> list:
+    """The controllers reported beside the spec's own: the running one of a closed-loop log
+    (``closed_loop:``, as identified) first, then the ``compare`` entries."""
+    running = ((doc.get("model") or {}).get("closed_loop") or {}).get("controller")
+    first = [{"name": "running controller", "controller": running}] if running and spec.get("tune") else []
+    return first + list(spec.get("compare") or [])
 
 
 def spec_document(spec: dict) -> dict:
@@ -264,8 +286,10 @@ def run_spec(spec: dict, artefacts: dict | None = None) -> dict:
         doc["report"], art = build_report(doc, options, name)
         if artefacts is not None:
             artefacts["report"] = art
-        if spec.get("compare"):        # side_by_side: more controllers on the same model
+        compare = _compared(spec, doc)
+        if compare:                    # side_by_side: more controllers on the same model
             from .side_by_side import run_comparison
-            doc["comparison"] = run_comparison(doc, spec, options, tune_arguments, artefacts)
+            doc["comparison"] = run_comparison(doc, {**spec, "compare": compare}, options, tune_arguments,
+                                               artefacts)
     from .document import add_provenance
     return add_provenance(doc, "run", {"spec": name})

@@ -174,3 +174,46 @@ def test_log_without_a_setpoint_column_is_one_line(tmp_path, capsys):
     write_loop(log, seed=0, header="t,ref_temp,y,u")
     r = run_in_process(capsys, "identify", log, "--kp", KP, "--ti", TI)
     assert_one_line_error(r, str(log), "setpoint", "--column setpoint=NAME")
+
+
+def test_run_spec_from_a_closed_loop_log_to_a_new_tune_side_by_side(tmp_path, capsys):
+    """``pidtune run`` with data: a loop log and closed_loop: its controller; tune; report."""
+    write_loop(tmp_path / "loop.csv", seed=0)
+    running_doc(tmp_path / "running.yaml")
+    (tmp_path / "spec.yaml").write_text(
+        "data: loop.csv\nclosed_loop: running.yaml\nidentify: {model: sopdt}\n"
+        "tune: {method: simc, controller: pi}\nreport: {output: report.md}\n")
+    r = run_in_process(capsys, "run", tmp_path / "spec.yaml", "-o", tmp_path / "out.yaml")
+    assert r.returncode == 0, r.stderr
+    doc = yaml.safe_load((tmp_path / "out.yaml").read_text())
+    m = doc["model"]
+    assert doc["experiment"]["kind"] == "closed-loop" and m["closed_loop"]["estimator"] == "output-error"
+    within(m)
+    new, old = doc["comparison"]
+    assert (new["name"], old["name"]) == ("simc", "running controller")
+    assert old["controller"]["gains"] == {"Kp": KP, "Ki": KP / TI, "Kd": 0.0}
+    # SIMC PI on the identified sopdt by the half rule: T = T1 + T2/2, theta = L + T2/2, tau_c = theta
+    p = m["params"]
+    T_, th = p["T1"] + p["T2"] / 2, p["L"] + p["T2"] / 2
+    kc = T_ / (p["K"] * 2 * th)
+    assert new["controller"]["gains"]["Kp"] == pytest.approx(kc, rel=1e-9)
+    assert new["controller"]["gains"]["Ki"] == pytest.approx(kc / min(T_, 8 * th), rel=1e-9)
+    # each one's setpoint IAE, by the independent fine-grid loop simulation of the identified plant
+    horizon = doc["report"]["simulation"]["horizon"]
+    for entry in (new, old):
+        g = entry["controller"]["gains"]
+        tt = np.arange(0.0, horizon, 0.01)
+        q = dict(p, L=round(p["L"] / 0.01) * 0.01)
+        step = (tt > 0).astype(float)                        # at rest at t = 0, the step just after
+        y, _ = simulate_pi_loop(tt, step, q, g["Kp"], g["Kp"] / g["Ki"])
+        iae = float(np.sum(np.abs(step - y)[1:]) * 0.01)
+        assert entry["report"]["setpoint"]["iae"] == pytest.approx(iae, rel=0.01), entry["name"]
+    table = (tmp_path / "report.md").read_text()
+    assert "running controller" in table.splitlines()[0] and "simc" in table.splitlines()[0]
+
+
+def test_spec_closed_loop_without_data_is_one_line(tmp_path, capsys):
+    (tmp_path / "spec.yaml").write_text("model: {structure: fopdt, params: {K: 1, T: 5, L: 1}}\n"
+                                        "closed_loop: {type: pi, ideal: {Kc: 1, Ti: 8}}\n")
+    r = run_in_process(capsys, "run", tmp_path / "spec.yaml")
+    assert_one_line_error(r, "spec.yaml", "closed_loop", "needs data")
