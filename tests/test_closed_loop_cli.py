@@ -217,3 +217,30 @@ def test_spec_closed_loop_without_data_is_one_line(tmp_path, capsys):
                                         "closed_loop: {type: pi, ideal: {Kc: 1, Ti: 8}}\n")
     r = run_in_process(capsys, "run", tmp_path / "spec.yaml")
     assert_one_line_error(r, "spec.yaml", "closed_loop", "needs data")
+
+
+def test_report_data_shows_the_fit_on_a_closed_loop_log(tmp_path, capsys):
+    """``pidtune report --data`` of the identified model on its own log and on another log of the
+    loop: the fit percent of the model run in the logged loop (the offset re-solved)."""
+    log, other = tmp_path / "loop.csv", tmp_path / "loop2.csv"
+    write_loop(log, seed=0)
+    y2, _ = write_loop(other, seed=6)
+    r = run_in_process(capsys, "identify", log, "--kp", KP, "--ti", TI, "--model", "sopdt", "-o", tmp_path / "id.yaml")
+    assert r.returncode == 0, r.stderr
+    r = run_in_process(capsys, "report", tmp_path / "id.yaml", "--data", other, "--format", "yaml")
+    assert r.returncode == 0, r.stderr
+    doc = yaml.safe_load(r.stdout)
+    fit = doc["report"]["logged"]["model_fit"]
+    assert fit["controller"] == "model.closed_loop.controller" and fit["controller_check_passed"]
+    assert fit["fit_percent"] == pytest.approx(reference_fit(doc["model"], y2), abs=0.3)
+    assert doc["report"]["logged"]["setpoint"]["step_size"] == pytest.approx(1.0)
+    # a document whose controller did not run the logged loop: no fit, and the reason
+    wrong = yaml.safe_load((tmp_path / "id.yaml").read_text())
+    del wrong["model"]["closed_loop"]["controller"]
+    wrong["controller"] = {"type": "pi", "gains": {"Kp": 2 * KP, "Ki": KP / TI, "Kd": 0.0}}
+    (tmp_path / "wrong.yaml").write_text(yaml.safe_dump(wrong))
+    r = run_in_process(capsys, "report", tmp_path / "wrong.yaml", "--data", other, "--format", "yaml")
+    assert r.returncode == 0, r.stderr
+    rep = yaml.safe_load(r.stdout)["report"]
+    assert rep["logged"]["model_fit"] is None
+    assert "does not reproduce the logged u" in rep["null_reasons"]["logged.model_fit"]

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import math
 import os
-import warnings
 from dataclasses import dataclass
 from typing import Callable
 
@@ -262,14 +261,8 @@ def _excluded(logs: list[Log], entries: list[dict]) -> None:
 
 def _warn(logs: list[Log], section: dict) -> None:
     """Each note on the model as one warning line on standard error (the CLI prints them)."""
-    _warn_notes(logs[0].exp.source + (f" (and {len(logs) - 1} more)" if len(logs) > 1 else ""), section)
-
-
-def _warn_notes(where: str, section: dict) -> None:
-    from ..experiment import PidtuneWarning
-
-    for note in section.get("notes", []):
-        warnings.warn(f"{where}: {section['structure']} model: {note}", PidtuneWarning, stacklevel=4)
+    from .pipeline_loop import warn_notes
+    warn_notes(logs[0].exp.source + (f" (and {len(logs) - 1} more)" if len(logs) > 1 else ""), section)
 
 
 def _check_fit(logs: list[Log], section: dict, model: str, min_fit: float) -> None:

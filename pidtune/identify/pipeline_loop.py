@@ -32,7 +32,7 @@ from ..errors import DataError, DocumentError, OptionError
 from .options import ESTIMATORS, IdentifyOptions
 
 __all__ = ["closed_loop_document", "running_controller", "read_loop_log", "loop_fit", "logged_model_fit",
-           "LoopLog"]
+           "warn_notes", "LoopLog"]
 
 #: Options of open-loop step tests that a closed-loop fit (the loop from rest, the whole log) does not take.
 _STEP_ONLY = (("u_before", "--u-before"), ("y_before", "--y-before"), ("step_time", "--step-time"),
@@ -211,8 +211,6 @@ def closed_loop_document(sources: list[str], opts: IdentifyOptions, provenance: 
     from ..controller import Controller
     from ..document import add_provenance, new_document
     from ..models import Model
-    from .pipeline import _warn_notes
-
     _refuse(sources, opts)
     section, given_by = running_controller(opts)
     ctrl = Controller.from_section(section, "closed_loop controller")
@@ -237,7 +235,7 @@ def closed_loop_document(sources: list[str], opts: IdentifyOptions, provenance: 
                    input_sha256=log.sha256)
     doc["experiment"] = log.to_section()
     doc["model"] = model
-    _warn_notes(log.source, model)
+    warn_notes(log.source, model)
     _check_fit(log, model, opts.min_fit)
     if opts.validate:
         other = read_loop_log(opts.validate, opts)
@@ -247,6 +245,15 @@ def closed_loop_document(sources: list[str], opts: IdentifyOptions, provenance: 
             raise DataError(f"{other.source}: {exc}") from exc
         model.setdefault("validation", {})["other_log"] = {"source": other.source, **v}
     return doc
+
+
+def warn_notes(where: str, section: dict) -> None:
+    """Each note on the model as one warning line on standard error (the CLI prints them)."""
+    import warnings
+
+    from ..experiment import PidtuneWarning
+    for note in section.get("notes", []):
+        warnings.warn(f"{where}: {section['structure']} model: {note}", PidtuneWarning, stacklevel=4)
 
 
 def _check_fit(log: LoopLog, section: dict, min_fit: float) -> None:
