@@ -244,3 +244,17 @@ def test_report_data_shows_the_fit_on_a_closed_loop_log(tmp_path, capsys):
     rep = yaml.safe_load(r.stdout)["report"]
     assert rep["logged"]["model_fit"] is None
     assert "does not reproduce the logged u" in rep["null_reasons"]["logged.model_fit"]
+
+
+def test_direct_is_biased_where_the_output_error_is_not(tmp_path, capsys):
+    """30% low-pass noise (tau 5 s: a disturbance the controller feeds back into u): the direct
+    fit puts the delay more than 3 stderr off; the closed-loop output error keeps it within 3."""
+    log = tmp_path / "noisy.csv"
+    write_loop(log, seed=2, noise=0.3, coloured_tau=5.0)
+    z = {}
+    for est in ("direct", "oe"):
+        doc, _ = identify(capsys, log, "--kp", KP, "--ti", TI, "--model", "sopdt", "--estimator", est,
+                          "--min-fit", 0)
+        m = doc["model"]
+        z[est] = (m["params"]["L"] - PLANT["L"]) / m["stderr"]["L"]
+    assert abs(z["direct"]) > 3 and abs(z["oe"]) < 3, z
