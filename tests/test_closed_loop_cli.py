@@ -217,6 +217,14 @@ def test_spec_closed_loop_without_data_is_one_line(tmp_path, capsys):
                                         "closed_loop: {type: pi, ideal: {Kc: 1, Ti: 8}}\n")
     r = run_in_process(capsys, "run", tmp_path / "spec.yaml")
     assert_one_line_error(r, "spec.yaml", "closed_loop", "needs data")
+    write_loop(tmp_path / "loop.csv", seed=0)
+    for body, needles in [("identify: {model: sopdt, estimator: direct}", ["identify.estimator", "closed_loop"]),
+                          ("closed_loop: {type: pi, gains: {Kp: x}}", ["closed_loop", "numbers"]),
+                          ("closed_loop: {type: pi, ideal: {Kc: 1, Ti: 8}}\nidentify: {criterion: aic}",
+                           ["identify.criterion", "identify.model auto"])]:
+        (tmp_path / "bad.yaml").write_text(f"data: loop.csv\n{body}\n")
+        r = run_in_process(capsys, "run", tmp_path / "bad.yaml")
+        assert_one_line_error(r, "bad.yaml", *needles)
 
 
 def test_report_data_shows_the_fit_on_a_closed_loop_log(tmp_path, capsys):

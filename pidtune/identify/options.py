@@ -234,6 +234,8 @@ def identify_options(n_logs: int = 1, *, prefix: str = "--", **given) -> Identif
     from ..models import parse_structure
 
     def name(key: str) -> str:
+        if key == "closed_loop" and prefix != "--":
+            return key                           # a spec's own top-level key, beside data
         return prefix + (key.replace("_", "-") if prefix == "--" else key)
 
     known = {f.name for f in fields(IdentifyOptions)} - {"n_logs"}
@@ -344,8 +346,9 @@ def _closed_loop_options(opts: IdentifyOptions, given: dict, name) -> None:
         if est not in ESTIMATORS:
             raise OptionError(f"{name('estimator')} {est!r}: use oe (closed-loop output error) or direct")
         if not opts.closed:
+            how = "--closed-loop DOC or --kp ..." if name("kp") == "--kp" else "closed_loop: beside data"
             raise OptionError(f"{name('estimator')} {est}: works on a closed-loop log; describe the running "
-                              f"controller with {name('closed_loop')} DOC or {name('kp')} ...")
+                              f"controller with {how}")
         opts.estimator = "oe" if ESTIMATORS[est] == "output-error" else "direct"
 
 
