@@ -266,3 +266,15 @@ def test_direct_is_biased_where_the_output_error_is_not(tmp_path, capsys):
         m = doc["model"]
         z[est] = (m["params"]["L"] - PLANT["L"]) / m["stderr"]["L"]
     assert abs(z["direct"]) > 3 and abs(z["oe"]) < 3, z
+
+
+def test_the_shipped_heater_loop_log(capsys):
+    """data/heater_closed_loop.csv: the heater (K = 0.82, T = 95 s, L = 12.4 s, data/generate_closed_loop.py)
+    under a digital SIMC PI (Kc = 4.671, Ti = 95 s, Ts = 1 s, limits 0..100 %)."""
+    from helpers import DATA
+    doc, _ = identify(capsys, DATA / "heater_closed_loop.csv", "--kp", 4.671, "--ti", 95, "--controller-ts", 1,
+                      "--limits", "0,100", "--model", "fopdt")
+    m = doc["model"]
+    for k, v in {"K": 0.82, "T": 95.0, "L": 12.4}.items():
+        assert abs(m["params"][k] - v) <= 3 * m["stderr"][k], (k, m["params"][k], m["stderr"][k])
+    assert m["closed_loop"]["controller_check"]["passed"] and m["fit_percent"] > 95
