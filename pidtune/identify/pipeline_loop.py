@@ -175,7 +175,7 @@ def _check(log: LoopLog, ctrl) -> dict:
     return chk
 
 
-def _fit(log: LoopLog, ctrl, opts: IdentifyOptions, chk: dict, progress) -> tuple[dict, dict | None]:
+def _fit(log: LoopLog, ctrl, opts: IdentifyOptions, progress) -> tuple[dict, dict | None]:
     """``(model section, selection section or None)`` by the chosen estimator."""
     from .closed_loop import DIRECT_NOTE, fit_closed_loop
     estimator = ESTIMATORS[opts.estimator]
@@ -217,7 +217,7 @@ def closed_loop_document(sources: list[str], opts: IdentifyOptions, provenance: 
     log = read_loop_log(sources[0], opts)
     try:
         chk = _check(log, ctrl)                 # before any fit: a wrong description fails fast
-        model, selection = _fit(log, ctrl, opts, chk, progress)
+        model, selection = _fit(log, ctrl, opts, progress)
         fitted = Model.from_section(model)
         figures = loop_fit(fitted, ctrl, log.t, log.r, log.y, log.u, y0=model["offsets"].get("y0"))
     except DataError as exc:
