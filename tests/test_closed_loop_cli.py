@@ -98,10 +98,10 @@ def test_auto_on_a_closed_loop_log(tmp_path, capsys):
     write_loop(log, seed=3, header="t,ref_temp,y,u")
     doc, _ = identify(capsys, log, "--kp", KP, "--ti", TI, "--model", "auto", "--column", "setpoint=ref_temp")
     m = doc["model"]
-    assert m["structure"] == "sopdt" and m["selection"]["chosen"]["structure"] == "sopdt"
+    assert m["structure"] == "sopdt" and m["selected_by"]["chosen"]["structure"] == "sopdt"
     assert m["closed_loop"]["estimator"] == "output-error" and m["closed_loop"]["controller_check"]["passed"]
     within(m)
-    kept = [r for r in m["selection"]["candidates"] if r["dropped"] is None]
+    kept = [r for r in m["selection"] if r["dropped"] is None]
     assert [r["bic"] for r in kept] == sorted(r["bic"] for r in kept) and len(kept) >= 5
     assert doc["experiment"]["columns"]["setpoint"] == "ref_temp"
 
@@ -117,7 +117,7 @@ def test_direct_estimator_is_recorded_with_its_caveat(tmp_path, capsys):
     doc, _ = identify(capsys, log, "--kp", KP, "--ti", TI, "--model", "auto", "--estimator", "direct")
     m = doc["model"]
     assert m["structure"] == "sopdt" and m["closed_loop"]["estimator"] == "direct"
-    assert m["selection"]["criterion"] == "bic" and "biased" in " ".join(m["notes"])
+    assert m["selected_by"]["criterion"] == "bic" and "biased" in " ".join(m["notes"])
 
 
 def test_digital_controller_as_it_ran(tmp_path, capsys):

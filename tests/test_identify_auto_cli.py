@@ -88,15 +88,15 @@ def auto_doc(tmp_path_factory):
 def test_auto_chooses_the_true_structure(auto_doc):
     doc, _ = auto_doc
     m = doc["model"]
-    assert m["structure"] == "sopdt" and m["selection"]["chosen"] == {"structure": "sopdt", "delay": True}
+    assert m["structure"] == "sopdt" and m["selected_by"]["chosen"] == {"structure": "sopdt", "delay": True}
     for k, v in TRUE.items():                      # the chosen fit is the fit: truth within 3 stderr
         assert abs(m["params"][k] - v) <= 3 * m["stderr"][k], (k, m["params"][k], m["stderr"][k])
 
 
 def test_selection_lists_every_candidate_best_first(auto_doc):
     doc, _ = auto_doc
-    sel = doc["model"]["selection"]
-    rows = sel["candidates"]
+    sel = doc["model"]["selected_by"]
+    rows = doc["model"]["selection"]
     assert sel["criterion"] == "bic"
     for r in rows:
         assert all(k in r for k in ROW_KEYS), r
@@ -120,10 +120,10 @@ def test_selection_lists_every_candidate_best_first(auto_doc):
 
 def test_criteria_recomputed_from_cost_samples_and_parameters(auto_doc):
     doc, _ = auto_doc
-    sel = doc["model"]["selection"]
+    sel = doc["model"]["selected_by"]
     floor = sel["noise_floor"]["sigma"]
     checked = 0
-    for r in sel["candidates"]:
+    for r in doc["model"]["selection"]:
         if r["cost"] is None:
             continue
         n, p = r["samples"], r["parameters"]
@@ -145,7 +145,7 @@ def test_chosen_cost_and_fit_from_the_closed_form(auto_doc):
     yhat = sopdt_response(T, steps, p, off["y0"])
     rss = float(np.sum((y - yhat) ** 2))
     fit = 100 * (1 - np.linalg.norm(y - yhat) / np.linalg.norm(y - y.mean()))
-    row = m["selection"]["candidates"][0]
+    row = m["selection"][0]
     assert row["cost"] == pytest.approx(rss, rel=1e-6)
     assert row["fit_percent"] == pytest.approx(fit, abs=1e-6) and m["fit_percent"] == pytest.approx(fit, abs=1e-6)
     assert m["cost"] == pytest.approx(rss, rel=1e-6)
@@ -157,9 +157,9 @@ def test_validate_ranks_by_the_other_logs_fit(tmp_path, capsys):
     y2 = write_log(other, OTHER, seed=3, y0=35.0)
     doc = identify(capsys, log, "--model", "auto", "--validate", other)
     m = doc["model"]
-    sel = m["selection"]
+    sel = m["selected_by"]
     assert sel["criterion"] == "validation"
-    kept = [r for r in sel["candidates"] if r["dropped"] is None]
+    kept = [r for r in m["selection"] if r["dropped"] is None]
     vfit = [r["validation_fit_percent"] for r in kept]
     assert all(v is not None for v in vfit) and vfit == sorted(vfit, reverse=True)      # best first
     # at 1% noise the true structure validates within 0.05 points of the best (the best may
@@ -178,8 +178,8 @@ def test_criterion_aic_ranks_by_aic(tmp_path, capsys):
     log = tmp_path / "log.csv"
     write_log(log, STEPS, seed=4)
     doc = identify(capsys, log, "--model", "auto", "--criterion", "AIC")
-    sel = doc["model"]["selection"]
-    kept = [r for r in sel["candidates"] if r["dropped"] is None]
+    sel = doc["model"]["selected_by"]
+    kept = [r for r in doc["model"]["selection"] if r["dropped"] is None]
     assert sel["criterion"] == "aic" and [r["aic"] for r in kept] == sorted(r["aic"] for r in kept)
     assert doc["provenance"][-1]["options"]["model"] == "auto"
     assert doc["provenance"][-1]["options"]["criterion"] == "aic"

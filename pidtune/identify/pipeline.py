@@ -226,7 +226,7 @@ def model_document(logs: list[Log], opts: IdentifyOptions, provenance: dict | No
         doc["experiment"] = _experiment_section(logs)
         doc["model"] = fit.to_section()
         if selection is not None:
-            doc["model"]["selection"] = selection
+            doc["model"].update(selection)
         if len(logs) > 1:
             for e in doc["model"]["experiments"]:
                 e["source"] = e.pop("name")

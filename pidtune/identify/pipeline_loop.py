@@ -229,7 +229,7 @@ def closed_loop_document(sources: list[str], opts: IdentifyOptions, provenance: 
                "loop_fit_percent": figures["fit_percent"], "u_fit_percent": figures["u_fit_percent"],
                "saturated_samples": figures["saturated_samples"]})
     if selection is not None:
-        model["selection"] = selection
+        model.update(selection)
     doc = new_document()
     add_provenance(doc, "identify", {**opts.provenance(), "estimator": opts.estimator, **(provenance or {})},
                    input_sha256=log.sha256)

@@ -90,10 +90,13 @@ class Selection:
     fits: dict = field(default_factory=dict)
 
     def to_section(self) -> dict:
-        """``model.selection``: criterion, chosen structure, noise floor and the table."""
-        return {"criterion": self.criterion, "chosen": {"structure": self.structure, "delay": self.delay},
-                "noise_floor": dict(self.noise_floor), "candidates": [dict(r) for r in self.rows],
-                **({"notes": list(self.notes)} if self.notes else {})}
+        """The model section's keys (DESIGN.md §2): ``selection``, every candidate best first, and
+        ``selected_by``: the criterion, the chosen structure and the noise floor."""
+        return {"selection": [dict(r) for r in self.rows],
+                "selected_by": {"criterion": self.criterion,
+                                "chosen": {"structure": self.structure, "delay": self.delay},
+                                "noise_floor": dict(self.noise_floor),
+                                **({"notes": list(self.notes)} if self.notes else {})}}
 
 
 def noise_floor(records) -> dict:
