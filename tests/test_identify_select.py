@@ -103,7 +103,7 @@ def test_table_criteria_and_names():
     assert rss == pytest.approx(best["cost"], rel=2e-3)
     assert best["bic"] == pytest.approx(n * np.log(rss / n) + p * np.log(n), abs=0.1)
     assert best["aic"] == pytest.approx(n * np.log(rss / n) + 2 * p, abs=0.1)
-    sec = sel.to_section()
+    sec = sel.to_section()["selected_by"]
     assert sec["chosen"] == {"structure": "fopdt", "delay": True} and sec["criterion"] == "bic"
 
 
