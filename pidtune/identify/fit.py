@@ -51,6 +51,53 @@ def _info(p: Prepared):
     return step_info(t, u, y)
 
 
+def interpolated_jacobian(coarse: Problem, res, fine: Problem, x) -> np.ndarray | None:
+    """The Jacobian of ``fine`` at ``x`` from a coarse stage's (``res.jacobian``, on a
+    uniform copy of each record): the columns of simulated parameters interpolated in
+    time, the linear ones (gain, offsets, initial states) exact. For the first step of the
+    polish only: it saves the two simulations of the record a difference Jacobian costs
+    (the polish computes every later one). None when the records carry weights other than
+    1 (a masked sample's row is zero in one and not in the other)."""
+    if not (all(coarse.unit_w) and all(fine.unit_w)) or res.jacobian.shape[1] != x.size:
+        return None
+    J = np.empty((int(fine.offsets_at[-1]), x.size), order="F")
+    linear = fine.linear_columns()
+    for i in range(x.size):
+        if i in linear:
+            J[:, i] = linear[i](x, None)
+            continue
+        for j, (pc, pf) in enumerate(zip(coarse.preps, fine.preps)):
+            col = res.jacobian[coarse.offsets_at[j]:coarse.offsets_at[j + 1], i]
+            _interp_into(J[fine.offsets_at[j]:fine.offsets_at[j + 1], i], pf, pc, col)
+    return J
+
+
+def _interp_into(out: np.ndarray, pf: Prepared, pc: Prepared, col: np.ndarray) -> None:
+    """``out = interp(pf.t, pc.t, col)``; by blocks of k when pc is every k-th sample of a
+    uniform pf (a binary search per sample of a 1e7-sample record costs a second)."""
+    k = int(round((pc.t[1] - pc.t[0]) / pf.Ts)) if pf.Ts and pc.n > 1 else 0
+    m = pc.n
+    if k < 1 or m != -(-pf.n // k) or pc.t[-1] != pf.t[(m - 1) * k]:
+        out[:] = np.interp(pf.t, pc.t, col)
+        return
+    full = m - 1                                 # blocks of k samples with a right neighbour
+    block = out[:full * k].reshape(full, k)
+    np.multiply(((col[1:] - col[:-1]) / k)[:, None], np.arange(k, dtype=float)[None, :], out=block)
+    block += col[:-1, None]
+    out[full * k:] = col[-1]                     # flat after the last coarse sample, as interp
+
+
+def _data_scales(problem: Problem) -> tuple[float, float]:
+    """``(std of y in the cost, range of u)`` over a problem's records, computed once (each is
+    a few passes over a long record)."""
+    if problem.data_scales is None:
+        parts = [p.y if bool(np.all(p.weight > 0)) else p.y[p.weight > 0] for p in problem.preps]
+        ys = float(np.std(parts[0] if len(parts) == 1 else np.concatenate(parts)))
+        us = max(float(np.max(p.u)) for p in problem.preps) - min(float(np.min(p.u)) for p in problem.preps)
+        problem.data_scales = (max(ys, 1e-9), max(us, 1e-9))
+    return problem.data_scales
+
+
 class Fitter:
     """One structure, several prepared records: the stages of the module docstring."""
 
@@ -100,8 +147,7 @@ class Fitter:
     def scale(self, problem: Problem, x) -> np.ndarray:
         model = problem.model(x)
         dyn = param_scale(problem.names, model.theta(), self.Ts)[problem.free]
-        ys = max(float(np.std(np.concatenate([p.y[p.weight > 0] for p in problem.preps]))), 1e-9)
-        us = max(float(np.ptp(np.concatenate([p.u for p in problem.preps]))), 1e-9)
+        ys, us = _data_scales(problem)
         times = [v for n, v in zip(problem.names, model.theta()) if n in ("T", "T1", "T2", "Tw")]
         t_typ = max(times + [self.Ts])
         out = list(dyn)
@@ -115,13 +161,15 @@ class Fitter:
                 out.append(ys)
         return np.array(out)
 
-    def solve(self, problem: Problem, x0, iters: int, forward: bool = False, stage: str = ""):
+    def solve(self, problem: Problem, x0, iters: int, forward: bool = False, stage: str = "",
+              jacobian0=None):
         """One bounded Gauss-Newton run; parameters without effect at x0 are held."""
         scale = self.scale(problem, x0)
         try:
             return gauss_newton(problem.residual, x0, problem.lower, problem.upper, scale=scale,
                                 linear=problem.linear_columns(), max_iter=iters, forward=forward,
-                                no_effect=NO_EFFECT,
+                                no_effect=NO_EFFECT, mu0=1e-6 if forward else 1e-3,
+                                jacobian0=jacobian0,
                                 progress=timed(self.progress, self.t0, stage=stage,
                                                structure=self.structure))
         except FloatingPointError as exc:
@@ -210,9 +258,14 @@ class Fitter:
     def run(self, start=None, x0=None):
         """All stages; ``(problem, gn_result)`` on the exact records."""
         x = self.start_point(start) if x0 is None else x0
+        last = None
         for k, level in enumerate(self.levels):
-            x = self.solve(level, x, self.max_iter, forward=k > 0, stage=f"coarse {level.sizes[0]}").theta
-        res = self.solve(self.fine, x, self.max_iter, forward=self.coarse is not None, stage="exact")
+            last = self.solve(level, x, self.max_iter, forward=k > 0, stage=f"coarse {level.sizes[0]}")
+            x = last.theta
+        J0 = None if last is None else interpolated_jacobian(self.levels[-1], last, self.fine, x)
+        res = self.solve(self.fine, x, self.max_iter, forward=self.coarse is not None, stage="exact",
+                         jacobian0=J0)
+        del J0
         if not res.converged and self.coarse is not None:
             res = self.solve(self.fine, res.theta, self.max_iter, stage="exact")
         return self.fine, self.probe_bounds(self.fine, res)
@@ -224,7 +277,7 @@ class Fitter:
         towards the bound without reaching it; the probe puts it there."""
         from .gauss_newton import gram_covariance
         free = ~res.held & ~res.at_bound
-        G = res.jacobian.T @ res.jacobian
+        G = res.gram_of(res.jacobian)
         cov, _ = gram_covariance(G[np.ix_(free, free)], 2 * res.cost, res.residual.size)
         sd = np.full(res.theta.size, np.nan)
         sd[free] = np.sqrt(np.abs(np.diag(cov)))

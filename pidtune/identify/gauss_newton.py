@@ -18,7 +18,12 @@ conditions hold at the final point: every parameter held at a bound has a multip
 pushing outward (the bounded step's active set), and the bounded Gauss-Newton step
 (mu = 0) is negligible: below 1e-4 of every free parameter's standard error (1e-9
 relative, noise-free); where no step lowers the cost any more, a step predicting a
-decrease below 1% of the residual variance also counts (see :func:`_kkt_ok`). The parameters held at
+decrease below 1% of the residual variance also counts (see :func:`_kkt_ok`). The
+iteration stops without a further Jacobian once the next step, predicted with the
+Jacobian one (undamped) step back, is negligible and that step moved no parameter by more
+than half its difference increment (so the old Jacobian is the new point's to its own
+difference accuracy): on a long record each Jacobian is two simulations, the prediction
+one product J^T r. The parameters held at
 a bound are reported (``at_bound``); their stderr is not defined, and the covariance of the
 others comes from the reduced Jacobian (:func:`reduced_covariance`).
 
@@ -40,8 +45,8 @@ from typing import Callable
 
 import numpy as np
 
-__all__ = ["GNResult", "gauss_newton", "numerical_jacobian", "box_qp", "gram_covariance",
-           "reduced_covariance", "covariance", "gram_svd"]
+__all__ = ["GNResult", "gauss_newton", "numerical_jacobian", "difference_steps", "box_qp",
+           "gram_covariance", "reduced_covariance", "covariance", "gram_svd"]
 
 
 @dataclass
@@ -57,35 +62,47 @@ class GNResult:
     at_bound: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     held: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     kkt_step: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    gram: np.ndarray | None = None      # J^T J of ``jacobian`` (a pass over a long Jacobian)
+
+    def gram_of(self, J: np.ndarray) -> np.ndarray:
+        """J^T J, from :attr:`gram` when J is this result's Jacobian."""
+        return self.gram if J is self.jacobian and self.gram is not None else J.T @ J
 
 
 def numerical_jacobian(fun: Callable, theta: np.ndarray, r0: np.ndarray, lower, upper,
                        scale: np.ndarray, linear: dict | None = None,
-                       forward: bool = False, skip=None) -> np.ndarray:
+                       forward: bool = False, skip=None, out: np.ndarray | None = None) -> np.ndarray:
     """Jacobian of ``fun`` at ``theta`` by central differences (one-sided at bounds).
 
     ``linear`` maps a column index to a function ``(theta, r0)`` returning that column exactly.
     ``forward`` uses first-order forward differences (one simulation a column instead of
     two; relative error about the step, 1e-5, which leaves the fixed point unchanged).
-    Columns flagged in ``skip`` (parameters held fixed) are left zero.
+    Columns flagged in ``skip`` (parameters held fixed) are left zero. ``out``: a Jacobian
+    of the same shape to overwrite (the previous iteration's: a 1e7-sample one is 320 MB).
     """
     p = theta.size
-    J = np.zeros((r0.size, p), order="F")        # columns contiguous: written one by one
+    hs = difference_steps(theta, scale, forward)
+    if out is not None and out.shape == (r0.size, p) and out.flags.f_contiguous:
+        J = out
+    else:
+        J = np.zeros((r0.size, p), order="F")    # columns contiguous: written one by one
     for i in range(p):
         if skip is not None and skip[i]:
+            J[:, i] = 0.0
             continue
         if linear and i in linear:
             J[:, i] = linear[i](theta, r0)
             continue
+        col = J[:, i]                                # contiguous: written in place
+        h = hs[i]
         if forward:
-            h = 1e-5 * max(abs(theta[i]), scale[i])
             if theta[i] + h > upper[i]:
                 h = -h
             step = theta.copy()
             step[i] += h
-            J[:, i] = (fun(step) - r0) / h
+            np.subtract(fun(step), r0, out=col)
+            col /= h
             continue
-        h = 6e-6 * max(abs(theta[i]), scale[i])
         up, dn = theta.copy(), theta.copy()
         if theta[i] - h < lower[i]:
             up[i] += h
@@ -100,8 +117,15 @@ def numerical_jacobian(fun: Callable, theta: np.ndarray, r0: np.ndarray, lower, 
         else:
             up[i] += h
             dn[i] -= h
-            J[:, i] = (fun(up) - fun(dn)) / (2 * h)
+            np.subtract(fun(up), fun(dn), out=col)
+            col /= 2 * h
     return J
+
+
+def difference_steps(theta: np.ndarray, scale: np.ndarray, forward: bool = False) -> np.ndarray:
+    """The increments of :func:`numerical_jacobian`: 1e-5 (forward) or 6e-6 (central) of
+    max(|theta_i|, scale_i)."""
+    return (1e-5 if forward else 6e-6) * np.maximum(np.abs(theta), scale)
 
 
 def _solve(M: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -239,7 +263,8 @@ def _kkt_step(H, g, theta, lower, upper, held):
 def gauss_newton(fun: Callable[[np.ndarray], np.ndarray], theta0, lower, upper, *,
                  scale=None, linear: dict | None = None, max_iter: int = 100,
                  ftol: float = 1e-14, xtol: float = 1e-12, forward: bool = False,
-                 hold=None, no_effect: float = 0.0,
+                 hold=None, no_effect: float = 0.0, mu0: float = 1e-3,
+                 jacobian0: np.ndarray | None = None,
                  progress: Callable[[dict], None] | None = None) -> GNResult:
     """Minimise 1/2 ||fun(theta)||^2 within bounds by bounded Levenberg-Marquardt.
 
@@ -261,6 +286,14 @@ def gauss_newton(fun: Callable[[np.ndarray], np.ndarray], theta0, lower, upper, 
     no_effect : float
         Also hold the parameters whose Jacobian column at the start, times their scale, is
         below this fraction of the largest (e.g. the delay of a log whose input never moves).
+    mu0 : float
+        Initial damping. A polish from next to the optimum (a converged coarse stage) starts
+        nearly undamped, so that its first steps are Gauss-Newton steps and the stopping test
+        on them can end it a Jacobian (two simulations of a long record) earlier.
+    jacobian0 : array_like, optional
+        An approximate Jacobian at ``theta0`` for the first step (a coarse stage's,
+        interpolated to this record: no simulations). Every later Jacobian is computed, and
+        no stopping test is passed, nor convergence claimed, on the approximate one.
     progress : callable, optional
         Called after every accepted step with ``{"iteration", "cost"}``.
     max_iter, ftol, xtol : iteration cap, relative cost change, relative step.
@@ -281,16 +314,23 @@ def gauss_newton(fun: Callable[[np.ndarray], np.ndarray], theta0, lower, upper, 
     cost = _safe_cost(r)
     if not np.isfinite(cost):
         raise FloatingPointError("the model cannot be simulated at the start values")
-    mu = 1e-3
+    mu = float(mu0)
     history = [cost]
     message = "iteration limit reached"
-    J = numerical_jacobian(fun, theta, r, lower, upper, scale, linear, forward, held)
+    approx = jacobian0 is not None and jacobian0.shape == (r.size, p)
+    J = jacobian0 if approx else numerical_jacobian(fun, theta, r, lower, upper, scale, linear,
+                                                    forward, held)
+    H = J.T @ J
     if no_effect > 0:
-        eff = np.linalg.norm(J, axis=0) * scale
-        held |= eff < no_effect * max(float(np.max(eff)), 1e-300)
-        J[:, held] = 0.0
-    H, g = J.T @ J, J.T @ r
+        eff = np.sqrt(np.maximum(np.diag(H), 0.0)) * scale      # the columns' norms
+        weak = eff < no_effect * max(float(np.max(eff)), 1e-300)
+        if np.any(weak & ~held):
+            held |= weak
+            J[:, held] = 0.0
+            H = J.T @ J
+    g = J.T @ r
     n = r.size
+    hstep = difference_steps(theta, scale, forward)
     it = 0
     for it in range(1, max_iter + 1):
         d = np.diag(H).copy()
@@ -312,19 +352,30 @@ def gauss_newton(fun: Callable[[np.ndarray], np.ndarray], theta0, lower, upper, 
             break
         step = np.abs(cand - theta) / np.maximum(np.abs(theta), scale)
         rel_change = (cost - c_new) / max(cost, 1e-300)
-        last = mu <= 1e-5 and _below_stderr(H, delta, ~held & ~lo_a & ~hi_a, theta, scale, c_new, n)
+        # The next bounded Gauss-Newton step at the new point, predicted with this Jacobian
+        # (one step old): one product J^T r, no simulation. Only when the step just taken is
+        # within half the difference increment of every parameter: a difference Jacobian
+        # computed at the new point would then differ from this one by less than its own
+        # difference error (a forward difference is the derivative half an increment on), so
+        # the KKT test below, on J^T J and J^T r(new), is the test at the new point to the
+        # Jacobian's own accuracy, without its simulations (two of a long record).
+        last = False
+        if not approx and mu <= 1e-5 and np.all(np.abs(cand - theta) <= 0.5 * hstep):
+            g_new = J.T @ r_new
+            pred, pred_bound = _kkt_step(H, g_new, cand, lower, upper, held)
+            last = _step_size(H, pred, ~held & ~pred_bound, cand, scale, c_new, n) <= 1.0
         theta, r, cost = cand, r_new, c_new
         history.append(cost)
         mu = max(mu / 10, 1e-12)
         if last:
-            # A (nearly) Gauss-Newton step below 1e-4 stderr: the next one would be smaller
-            # still, so stop without another Jacobian (one or two simulations of a long
-            # record); H and J are those of the point one negligible step back.
-            g = J.T @ r
+            # H and J are those of the point one small step back.
+            g = g_new
             message = "bounded Gauss-Newton step below 1e-4 standard errors"
             break
-        J = numerical_jacobian(fun, theta, r, lower, upper, scale, linear, forward, held)
+        J = numerical_jacobian(fun, theta, r, lower, upper, scale, linear, forward, held, out=J)
         H, g = J.T @ J, J.T @ r
+        hstep = difference_steps(theta, scale, forward)
+        approx = False
         if progress is not None:
             progress({"iteration": it, "cost": 2 * cost})
         if cost == 0.0:
@@ -341,6 +392,9 @@ def gauss_newton(fun: Callable[[np.ndarray], np.ndarray], theta0, lower, upper, 
         if mu <= 1e-5 and np.max(step) < xtol:
             message = "step below tolerance"
             break
+    if approx:                       # never judged on the approximate Jacobian
+        J = numerical_jacobian(fun, theta, r, lower, upper, scale, linear, forward, held, out=J)
+        H, g = J.T @ J, J.T @ r
     ok, kstep, at_bound = _kkt_ok(H, g, n, theta, lower, upper, held, scale, cost,
                                   stalled=message == "no step lowers the cost")
     if ok and message in ("no step lowers the cost", "iteration limit reached",
@@ -348,15 +402,25 @@ def gauss_newton(fun: Callable[[np.ndarray], np.ndarray], theta0, lower, upper, 
         message = f"{message}; KKT conditions hold"
     elif not ok:
         message = f"{message}; KKT conditions do not hold (the bounded Gauss-Newton step is not small)"
-    return GNResult(theta, cost, r, J, it, ok, message, history, at_bound, held, kstep)
+    return GNResult(theta, cost, r, J, it, ok, message, history, at_bound, held, kstep, H)
+
+
+def _step_size(H, step, free, theta, scale, cost, n) -> float:
+    """max |step_i| / tol_i over the free parameters, tol_i = 1e-4 of the stderr (or 1e-9
+    relative): at most 1 when the step is negligible."""
+    if not np.any(free):
+        return 0.0
+    cov, _ = gram_covariance(H[np.ix_(free, free)], 2 * cost, n)
+    sd = np.sqrt(np.abs(np.nan_to_num(np.diag(cov), nan=0.0)))
+    tol = np.maximum(1e-4 * sd, 1e-9 * np.maximum(np.abs(theta[free]), scale[free]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(tol > 0, np.abs(step[free]) / tol, np.where(step[free] == 0, 0.0, np.inf))
+    return float(np.max(ratio))
 
 
 def _below_stderr(H, step, free, theta, scale, cost, n) -> bool:
     """Every free component of ``step`` below 1e-4 of its stderr (or 1e-9 relative)."""
-    cov, _ = gram_covariance(H[np.ix_(free, free)], 2 * cost, n)
-    sd = np.sqrt(np.abs(np.nan_to_num(np.diag(cov), nan=0.0)))
-    tol = np.maximum(1e-4 * sd, 1e-9 * np.maximum(np.abs(theta[free]), scale[free]))
-    return bool(np.all(np.abs(step[free]) <= tol))
+    return _step_size(H, step, free, theta, scale, cost, n) <= 1.0
 
 
 def _kkt_ok(H, g, n, theta, lower, upper, held, scale, cost, stalled: bool = False):

@@ -52,7 +52,7 @@ class Problem:
         lower, upper = list(lo[self.free]), list(hi[self.free])
         self.slots = []        # per record: {"y0": idx|None, "u0": idx|None, "eta": [idx...]}
         self.u0_fixed = []
-        self.sqrt_w = [_sqrt_weight(p.weight) for p in preps]
+        self.set_weights([p.weight for p in preps])
         self.engines = [None if p.Ts is not None else IrregularGrid(p.t) for p in preps]
         multi = len(preps) > 1
         for j, p in enumerate(preps):
@@ -84,10 +84,13 @@ class Problem:
         self._cache_key = None
         self._cache = None
         self._dev: dict = {}
+        self.data_scales = None       # (std of y, range of u): see Fitter.scale
 
     def set_weights(self, weights: list[np.ndarray]) -> None:
         """Per-sample cost weights (e.g. Huber's), keeping the records' masks."""
         self.sqrt_w = [_sqrt_weight(np.asarray(w, dtype=float)) for w in weights]
+        # all ones (the common case): the residual needs no multiplication by them
+        self.unit_w = [bool(w.min() == 1.0 and w.max() == 1.0) for w in self.sqrt_w]
 
     # -- parameter vector ------------------------------------------------------------------
     @property
@@ -164,7 +167,8 @@ class Problem:
         """u - u0 of record j, kept while u0 stays (it is fixed unless integrating)."""
         key = (j, u0)
         if self._dev.get(j, (None,))[0] != key:
-            self._dev[j] = (key, self.preps[j].u - u0)
+            u = self.preps[j].u
+            self._dev[j] = (key, u if u0 == 0 else u - u0)     # no copy of u at rest level 0
         return self._dev[j][1]
 
     def yhat(self, x, j: int | None = None):
@@ -174,25 +178,49 @@ class Problem:
         for k in (range(len(self.preps)) if j is None else [j]):
             forced, basis, _ = comps[k]
             y0, _ = self.levels(x, k)
-            yh = y0 + forced
+            yh = forced + y0
             if basis is not None:
-                yh = yh + basis @ self.eta(x, k)
+                yh += basis @ self.eta(x, k)
             res.append(yh)
         return res[0] if j is not None else np.concatenate(res)
 
+    def _residual_into(self, x, j: int, out: np.ndarray) -> None:
+        """out = sqrt(w) (y - yhat) of record j, written in place (two passes over a long
+        record instead of the five of the plain expression)."""
+        forced, basis, _ = self.components(x)[j]
+        y0, _ = self.levels(x, j)
+        np.subtract(self.preps[j].y, forced, out=out)
+        out -= y0
+        if basis is not None:
+            out -= basis @ self.eta(x, j)
+        if not self.unit_w[j]:
+            out *= self.sqrt_w[j]
+
     def residual(self, x) -> np.ndarray:
+        n = int(self.offsets_at[-1])
+        r = np.empty(n)
         with np.errstate(all="ignore"):
             try:
-                parts = [self.sqrt_w[j] * (p.y - self.yhat(x, j)) for j, p in enumerate(self.preps)]
+                for j in range(len(self.preps)):
+                    self._residual_into(x, j, r[self.offsets_at[j]:self.offsets_at[j + 1]])
             except (ValueError, np.linalg.LinAlgError, FloatingPointError):
-                return np.full(int(self.offsets_at[-1]), np.inf)
-        r = np.concatenate(parts)
-        return r if np.all(np.isfinite(r)) else np.full_like(r, np.inf)
+                return np.full(n, np.inf)
+            ok = np.isfinite(r @ r)       # one reduction: a NaN or inf anywhere shows in it
+        return r if ok else np.full(n, np.inf)
 
     # -- exact Jacobian columns ------------------------------------------------------------
-    def _block(self, j: int, col: np.ndarray) -> np.ndarray:
-        out = np.zeros(int(self.offsets_at[-1]))
-        out[self.offsets_at[j]:self.offsets_at[j + 1]] = -self.sqrt_w[j] * col
+    def _block(self, j: int, col: np.ndarray | float) -> np.ndarray:
+        """The Jacobian column -sqrt(w) col on record j's rows (zero on the others)."""
+        if len(self.preps) == 1:
+            out = np.empty(int(self.offsets_at[-1]))
+            out[:] = col
+        else:
+            out = np.zeros(int(self.offsets_at[-1]))
+            out[self.offsets_at[j]:self.offsets_at[j + 1]] = col
+        part = out[self.offsets_at[j]:self.offsets_at[j + 1]]
+        np.negative(part, out=part)
+        if not self.unit_w[j]:
+            part *= self.sqrt_w[j]
         return out
 
     def linear_columns(self) -> dict:
@@ -200,7 +228,7 @@ class Problem:
         cols = {}
         for j, s in enumerate(self.slots):
             if s["y0"] is not None:
-                cols[s["y0"]] = lambda x, r, j=j: self._block(j, np.ones(self.sizes[j]))
+                cols[s["y0"]] = lambda x, r, j=j: self._block(j, 1.0)
             for i, idx in enumerate(s["eta"]):
                 cols[idx] = lambda x, r, j=j, i=i: self._block(j, self.components(x)[j][1][:, i])
             if s["u0"] is not None:
@@ -217,8 +245,13 @@ class Problem:
                 else:
                     comps = self.components(x)
                     scale = x[k]
-                return np.concatenate([-self.sqrt_w[j] * comps[j][0] / scale
-                                       for j in range(len(self.preps))])
+                out = np.empty(int(self.offsets_at[-1]))
+                for j in range(len(self.preps)):
+                    part = out[self.offsets_at[j]:self.offsets_at[j + 1]]
+                    np.multiply(comps[j][0], -1.0 / scale, out=part)
+                    if not self.unit_w[j]:
+                        part *= self.sqrt_w[j]
+                return out
             cols[k] = d_gain
         return cols
 
@@ -235,6 +268,8 @@ class Problem:
 
 def _sqrt_weight(w: np.ndarray) -> np.ndarray:
     """sqrt(w); a 0/1 mask is its own square root (no copy of a long record)."""
+    if w.size and w.min() == 1.0 and w.max() == 1.0:
+        return w
     return w if bool(np.all((w == 0) | (w == 1))) else np.sqrt(w)
 
 
