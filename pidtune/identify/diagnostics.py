@@ -16,7 +16,7 @@ import numpy as np
 
 from .gauss_newton import gram_svd
 
-__all__ = ["residual_tests", "pole_zero_notes", "identifiability_notes", "COND_WARN"]
+__all__ = ["residual_tests", "lagged_products", "pole_zero_notes", "identifiability_notes", "COND_WARN"]
 
 #: Column-scaled Jacobian condition number above which two parameters are named.
 COND_WARN = 1e6
@@ -26,17 +26,19 @@ def residual_tests(e: np.ndarray, u: np.ndarray, lags: int = 25) -> dict:
     """Residual autocorrelation (lags 1..M) and residual-input cross-correlation (lags 0..M).
 
     Both normalised to [-1, 1]; under white residuals independent of the input each is
-    within +-2.576/sqrt(N) with 99% probability.
+    within +-2.576/sqrt(N) with 99% probability. The lagged products are summed block by
+    block (:func:`lagged_products`): one pass over a long record instead of 2M + 1.
     """
-    e = np.asarray(e, dtype=float) - np.mean(e)
-    v = np.asarray(u, dtype=float) - np.mean(u)
+    e = np.asarray(e, dtype=float)
+    v = np.asarray(u, dtype=float)
     n = e.size
     lags = int(min(lags, n // 4))
     bound = 2.576 / np.sqrt(n)
-    ee = float(e @ e) or 1.0
-    vv = float(v @ v) or 1.0
-    acf = np.array([float(e[k:] @ e[:n - k]) / ee for k in range(1, lags + 1)])
-    xcf = np.array([float(e[k:] @ v[:n - k]) / np.sqrt(ee * vv) for k in range(0, lags + 1)])
+    sums = lagged_products(e, v, lags, centre=(float(np.mean(e)), float(np.mean(v))))
+    ee = float(sums[0, 0]) or 1.0
+    vv = float(sums[0, 2]) or 1.0
+    acf = sums[1:, 0] / ee
+    xcf = sums[:, 1] / np.sqrt(ee * vv)
     return {
         "lags": lags, "bound_99": float(bound),
         "autocorrelation": {"max_abs": float(np.max(np.abs(acf))) if acf.size else 0.0,
@@ -46,6 +48,34 @@ def residual_tests(e: np.ndarray, u: np.ndarray, lags: int = 25) -> dict:
                               "exceeds_bound": bool(np.any(np.abs(xcf) > bound)),
                               "values": [float(a) for a in xcf]},
     }
+
+
+def lagged_products(e: np.ndarray, v: np.ndarray, lags: int, block: int = 4096,
+                    centre: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """``S[k] = [sum_i e[i+k] e[i], sum_i e[i+k] v[i]]`` for k = 0..lags, and ``sum_i v[i]^2``
+    (in ``S[0, 2]``), of e and v less ``centre`` (their means, say): ``(lags + 1, 3)``.
+
+    Per block of samples, the lagged copies of e (a window matrix that stays in cache)
+    multiply the block of [e, v]: the same sums as 2 lags + 1 dot products over the whole
+    record, which each read it from memory again, and no centred copy of a long record.
+    """
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    n = e.size
+    me, mv = centre
+    out = np.zeros((lags + 1, 3))
+    pair = np.empty((min(block, n), 2))
+    for i0 in range(0, n, block):
+        i1 = min(i0 + block, n)
+        m = i1 - i0
+        pair[:m, 0], pair[:m, 1] = e[i0:i1], v[i0:i1]
+        pair[:m] -= (me, mv)
+        seg = e[i0:i1 + lags] if i1 + lags <= n else np.concatenate([e[i0:n], np.full(i1 + lags - n, me)])
+        W = np.ascontiguousarray(sliding_window_view(seg, lags + 1)[:m])
+        W -= me                      # the padding beyond the record centres to 0
+        out[:, :2] += W.T @ pair[:m]
+        out[0, 2] += float(pair[:m, 1] @ pair[:m, 1])
+    return out
 
 
 def _fmt(z: complex) -> str:

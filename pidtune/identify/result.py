@@ -20,10 +20,12 @@ __all__ = ["FitResult", "fit_percent", "build_result"]
 METHOD = "gauss-newton output error (bounded, active set), exact ZOH with fractional delay"
 
 
-def fit_percent(y: np.ndarray, yhat: np.ndarray) -> float:
-    """100 (1 - ||y - yhat|| / ||y - mean(y)||)."""
-    den = float(np.linalg.norm(y - np.mean(y)))
-    return float(100.0 * (1.0 - np.linalg.norm(y - yhat) / den)) if den > 0 else float("nan")
+def fit_percent(y: np.ndarray, yhat: np.ndarray | None = None, *, error: np.ndarray | None = None) -> float:
+    """100 (1 - ||y - yhat|| / ||y - mean(y)||); ``error`` = y - yhat when already computed."""
+    d = y - np.mean(y)
+    den = float(np.sqrt(d @ d))
+    e = y - yhat if error is None else error
+    return float(100.0 * (1.0 - np.sqrt(float(e @ e)) / den)) if den > 0 else float("nan")
 
 
 @dataclass
@@ -115,7 +117,7 @@ def build_result(problem, x, r, J, gn, *, notes=(), excluded=(), loss="l2", s2=N
     rss = float(r @ r)
     mask_all = np.concatenate([p.weight > 0 for p in problem.preps])
     n_cost = int(mask_all.sum())
-    G = J.T @ J                     # p x p: no copy of a long Jacobian is made below
+    G = gn.gram_of(J) if hasattr(gn, "gram_of") else J.T @ J     # p x p: no copy of a long J
     cov_f, groups = gram_covariance(G[np.ix_(free, free)], rss, n_cost)
     if s2 is not None and cov_f.size:
         cov_f = cov_f * (s2 / (rss / max(n_cost - int(free.sum()), 1)))
@@ -227,20 +229,24 @@ def _experiment(problem, x, sd, labels, j, reasons) -> dict:
     slot = problem.slots[j]
     yh_sim = problem.yhat(x, j)
     real = slice(p.n_virtual, None)
-    mask = p.weight > 0
     y0, u0 = problem.levels(x, j)
     off_sd = {}
     for key in ("y0", "u0"):
         idx = slot[key]
         if idx is not None:
             off_sd[key] = None if np.isnan(sd[idx]) else float(sd[idx])
-    e = p.y[mask] - yh_sim[mask]
+    if p.weight.min() > 0:                  # every sample in the cost: no masked copies
+        y, yh, u = p.y, yh_sim, p.u
+    else:
+        mask = p.weight > 0
+        y, yh, u = p.y[mask], yh_sim[mask], p.u[mask]
+    e = y - yh
     out = {
-        "name": p.record.name, "samples": int(mask.sum()),
-        "fit_percent": fit_percent(p.y[mask], yh_sim[mask]),
-        "rmse": float(np.sqrt(np.mean(e ** 2))),
+        "name": p.record.name, "samples": int(y.size),
+        "fit_percent": fit_percent(y, error=e),
+        "rmse": float(np.sqrt(float(e @ e) / max(e.size, 1))),
         "offsets": {"u0": u0, "y0": y0}, "offsets_stderr": off_sd,
-        "validation": residual_tests(e, p.u[mask] - u0),
+        "validation": residual_tests(e, u),
         "yhat": yh_sim[real],
     }
     if slot["eta"]:
