@@ -66,11 +66,18 @@ def dropouts(t, y, yhat, mask, missing) -> list[dict]:
     The noise scale is that of the output's first differences (1.4826 MAD / sqrt 2, with
     the differences inside equal-value runs left out, and at least the smallest non-zero
     difference: a quantised sensor's quantum), so a stretch that distorts the fit does
-    not hide itself.
+    not hide itself. ``yhat`` is the model output, or a callable giving it (only called
+    when a run of equal values is long enough to be a dropout: it is a long array).
     """
     out = [{"kind": "missing", "start": float(t[a]), "end": float(t[b]), "rows": [int(a), int(b)],
             "samples": int(b - a + 1)} for a, b in missing]
     if y.size < MIN_DROPOUT:
+        return out
+    # runs of at least MIN_DROPOUT equal samples (MIN_DROPOUT - 1 zero differences), in the cost
+    same = np.flatnonzero(y[1:] == y[:-1])
+    same = same[mask[same] & mask[same + 1]]
+    runs = [r for r in _runs(same) if r.size >= MIN_DROPOUT - 1]
+    if not runs:
         return out
     dy = np.diff(y)
     ok = mask[1:] & mask[:-1]
@@ -78,12 +85,10 @@ def dropouts(t, y, yhat, mask, missing) -> list[dict]:
     # the quantum (smallest step) bounds the scale below: a quantised output's differences
     # are mostly one quantum, whose MAD can be 0
     s = max(mad_scale(moving) / np.sqrt(2.0), float(np.min(np.abs(moving)))) if moving.size else 0.0
-    same = np.r_[False, dy == 0] & mask & np.r_[False, mask[:-1]]
-    for run in _runs(np.flatnonzero(same)):
-        a, b = int(run[0]) - 1, int(run[-1])
-        if b - a + 1 < MIN_DROPOUT:
-            continue
-        move = float(np.ptp(yhat[a:b + 1]))
+    model = yhat() if callable(yhat) else yhat
+    for run in runs:
+        a, b = int(run[0]), int(run[-1]) + 1
+        move = float(np.ptp(model[a:b + 1]))
         if move > 5 * s:
             out.append({"kind": "constant", "start": float(t[a]), "end": float(t[b]),
                         "rows": [a, b], "samples": b - a + 1, "value": float(y[a]),
@@ -211,8 +216,8 @@ def find_dropouts(fitter, prob, gn, exclude: bool):
     for j, p in enumerate(prob.preps):
         real = slice(p.n_virtual, None)
         missing = [(a, b) for a, b in p.missing]
-        for d in dropouts(p.t[real], p.y[real], prob.yhat(gn.theta, j)[real], (p.weight > 0)[real],
-                          missing):
+        for d in dropouts(p.t[real], p.y[real], lambda j=j, real=real: prob.yhat(gn.theta, j)[real],
+                          (p.weight > 0)[real], missing):
             d["start"] += _origin(p)
             d["end"] += _origin(p)
             if len(prob.preps) > 1:
