@@ -203,8 +203,10 @@ def read_log(source: str, roles: dict[str, str | None], time_unit: str = "auto",
     for role, col in picked.items():
         series = frame[col]
         if pd.api.types.is_numeric_dtype(series.dtype) and not pd.api.types.is_bool_dtype(series.dtype):
-            # a copy: a view would keep pandas' whole block (every column) alive
-            values = np.array(series.to_numpy(dtype=float), copy=True)
+            values = series.to_numpy(dtype=float)
+            if frame.shape[1] > len(picked):
+                # a copy: a view would keep pandas' whole block (the other columns) alive
+                values = np.array(values, copy=True)
             time_numeric = time_numeric or role == "time"
         else:
             text = series.astype(str).str.strip()
@@ -232,11 +234,8 @@ def read_log(source: str, roles: dict[str, str | None], time_unit: str = "auto",
         keep = None                   # every row kept (no index array of a long log)
     t0, t0_iso = 0.0, None
     if "time" in arrays:
-        moves = None
-        if steps_in in arrays:
-            moves = np.diff(arrays[steps_in]) != 0
         arrays["time"], t0 = _seconds(name, picked["time"], arrays["time"], keep, lines, time_unit,
-                                      time_numeric, notes, moves)
+                                      time_numeric, notes, arrays.get(steps_in))
         if first_stamp is not None:
             t0_iso = _iso(first_stamp, t0)
             t0 = 0.0
@@ -284,10 +283,17 @@ def second_inputs(frame, picked: dict, arrays: dict, keep: np.ndarray | None = N
     log time of ``arrays['time'][0]``."""
     import pandas as pd
 
+    used = set(picked.values())
+    candidates = [c for c in frame.columns if c not in used
+                  and _norm(c) not in COLUMN_NAMES["setpoint"] + COLUMN_NAMES["time"]
+                  and pd.api.types.is_numeric_dtype(frame[c].dtype)
+                  and not pd.api.types.is_bool_dtype(frame[c].dtype)]
     u = arrays["input"]
+    if not candidates or u.size < 3:
+        return []
     du = np.diff(u)
     span = float(np.ptp(u))
-    if span == 0 or u.size < 3:
+    if span == 0:
         return []
     ustep = np.abs(du) > 0.05 * span
     if not ustep.any():
@@ -295,15 +301,9 @@ def second_inputs(frame, picked: dict, arrays: dict, keep: np.ndarray | None = N
     near = ustep.copy()
     near[1:] |= ustep[:-1]
     near[:-1] |= ustep[1:]
-    used = set(picked.values())
     notes = []
-    for col in frame.columns:
-        if col in used or _norm(col) in COLUMN_NAMES["setpoint"] + COLUMN_NAMES["time"]:
-            continue
-        series = frame[col]
-        if not pd.api.types.is_numeric_dtype(series.dtype) or pd.api.types.is_bool_dtype(series.dtype):
-            continue
-        c = series.to_numpy(dtype=float)
+    for col in candidates:
+        c = frame[col].to_numpy(dtype=float)
         c = c[keep] if keep is not None else c
         if not np.all(np.isfinite(c)) or np.ptp(c) == 0:
             continue
@@ -371,33 +371,37 @@ def _check_magnitude(name, col, values, lines) -> None:
                         f"the column in another unit (rescale it)")
 
 
-def _seconds(name, col, t, keep, lines, time_unit, numeric, notes, moves=None):
+def _seconds(name, col, t, keep, lines, time_unit, numeric, notes, steps=None):
     """``(time from the first row in seconds, the first row's time)``; time must increase,
-    or repeat where ``moves`` (per interval: the input changes there) is true."""
+    or repeat where the column ``steps`` (the input) changes. Neither array is copied
+    when the time is already seconds from 0 (a view of pandas' column is fine then)."""
     if numeric and t.size and time_unit == "auto" and _EPOCH_MS[0] <= abs(t[0]) < _EPOCH_MS[1]:
         time_unit = "ms"
         notes.append(f"time column {col!r} read as epoch milliseconds (first value {t[0]:.0f}); "
                      f"give --time-unit s if it is seconds")
     dt = np.diff(t)
     bad = dt <= 0
-    if moves is not None and bad.any():
-        bad &= ~((dt == 0) & moves)
+    if steps is not None and bad.any():
+        bad &= ~((dt == 0) & (np.diff(steps) != 0))
+    del dt
     if bad.any():
         i = int(np.argmax(bad))
         scale = _TIME_UNITS.get(time_unit, 1.0) if numeric else 1.0
         row = int(keep[i + 1]) if keep is not None else i + 1
         where = f"{name}: {lines.where(row)}, column {col!r}: time {t[i + 1] * scale:g}"
-        if dt[i] == 0 and moves is not None:
+        if t[i + 1] == t[i] and steps is not None:
             raise DataError(f"{where} repeats the previous row's with the input unchanged: a repeated "
                             f"time is a step only where the input changes; remove the repeated row")
         raise DataError(f"{where} does not increase (previous {t[i] * scale:g}); sort "
                         f"the log or remove repeated rows")
     first = float(t[0])
+    scale = _TIME_UNITS.get(time_unit, 1.0) if numeric else 1.0
+    if first == 0.0 and scale == 1.0 and time_unit != "ms":
+        return t, 0.0
     t = t - first                     # before scaling: epoch stamps difference exactly
     if numeric and time_unit == "ms":
         t /= 1000.0                   # exact for whole milliseconds, unlike * 1e-3
         return t, first / 1000.0
-    scale = _TIME_UNITS.get(time_unit, 1.0) if numeric else 1.0
     if scale != 1.0:
         t *= scale
     return t, first * scale
@@ -472,12 +476,13 @@ def detect_kind(u: np.ndarray, steps: list[dict]) -> str:
     span = float(np.ptp(u))
     if span == 0 or len(steps) < 6:
         return "step"
+    signs = np.sign([s["size"] for s in steps])
+    if not np.all(signs[1:] != signs[:-1]):          # cheap first: steps that do not alternate
+        return "step"
     lo, hi = np.min(u), np.max(u)
     near = (np.abs(u - lo) < 0.02 * span) | (np.abs(u - hi) < 0.02 * span)
     near = near[int(np.argmax(near)):]
-    signs = np.sign([s["size"] for s in steps])
-    alternating = np.all(signs[1:] != signs[:-1])
-    return "relay" if near.mean() > 0.98 and alternating else "step"
+    return "relay" if near.mean() > 0.98 else "step"
 
 
 def load_experiment(source: str, time: str | None = None, input: str | None = None,
