@@ -2,6 +2,7 @@
 irregular sampling against the same log on a uniform grid.
 
     python benchmarks/bench_identify.py [--repeat 3] [--only cli,naive,irregular,big]
+    python benchmarks/bench_identify.py --only big --repeat 3     # the 1e7-row target
 
 Writes seeded logs to benchmarks/out/ and reports, each section's figures measured in one
 run (alternating the two sides, best of ``--repeat``):
@@ -16,8 +17,9 @@ run (alternating the two sides, best of ``--repeat``):
    against the same log resampled to a uniform grid of as many rows (target: each <= 3x);
 4. ``big``: a 10,000,000-row regular log: a bare ``pandas.read_csv`` against
    ``load_experiment`` and the whole ``pidtune identify``, time and peak memory (RSS) of each
-   in its own process, and where the time goes inside identify (target: 4x the time, 2x the
-   memory of the bare read).
+   in its own process (alternating, best of ``--repeat``), and where the time goes inside
+   identify: loading, each fit stage, the number of full-length simulations, the section
+   (target: 4x the time, 2x the memory of the bare read).
 
 Run it by hand on a quiet machine; the figures go into the issue note.
 """
@@ -184,24 +186,30 @@ def bench_irregular(args) -> None:
 
 
 _PROFILE = """
-import hashlib, io, sys, time
+import sys, time
 t0 = time.perf_counter()
 path = sys.argv[1]
-from pidtune.experiment import read_table, load_experiment
+from pidtune.experiment import load_experiment
 from pidtune.identify import fit_model
+from pidtune.document import dumps
+import pidtune.identify.problem as problem
 t1 = time.perf_counter()
-raw = open(path, 'rb').read(); t2 = time.perf_counter()
-import pandas as pd
-frame = pd.read_csv(io.BytesIO(raw), sep=',', engine='c', skipinitialspace=True); t3 = time.perf_counter()
-del frame
-h = hashlib.sha256(raw).hexdigest(); t4 = time.perf_counter()
-del raw
-exp = load_experiment(path); t5 = time.perf_counter()
-fit = fit_model(exp.t, exp.u, exp.y, 'fopdt'); t6 = time.perf_counter()
-sec = fit.to_section(); t7 = time.perf_counter()
-print(f'imports {t1 - t0:.2f} s, read bytes {t2 - t1:.2f} s, read_csv(BytesIO) {t3 - t2:.2f} s, '
-      f'sha256 {t4 - t3:.2f} s, load_experiment {t5 - t4:.2f} s, fit {t6 - t5:.2f} s, '
-      f'section {t7 - t6:.2f} s')
+exp = load_experiment(path); t2 = time.perf_counter()
+sims = {"n": 0}
+orig = problem.Problem._simulate
+def counted(self, j, *a):
+    if self.sizes[j] == exp.t.size:
+        sims["n"] += 1
+    return orig(self, j, *a)
+problem.Problem._simulate = counted
+stages = {}
+def seen(info):
+    stages.setdefault(info["stage"], [info["elapsed"], 0])[1] = info["elapsed"]
+fit = fit_model(exp.t, exp.u, exp.y, 'fopdt', progress=seen); t3 = time.perf_counter()
+text = dumps({"model": fit.to_section()}, "yaml"); t4 = time.perf_counter()
+ends = ", ".join(f"{k} to {v[1]:.2f} s" for k, v in stages.items())
+print(f'imports {t1 - t0:.2f} s, load_experiment {t2 - t1:.2f} s, fit {t3 - t2:.2f} s ({ends}; '
+      f'{sims["n"]} full-length simulations), section and YAML {t4 - t3:.2f} s')
 """
 
 
@@ -224,9 +232,16 @@ def bench_big(args) -> None:
             old = best.get(name)
             best[name] = (dt, mb) if old is None else (min(old[0], dt), min(old[1], mb))
     b_t, b_m = best["bare read_csv"]
-    print(f"1e7 rows ({size:.0f} MB file):")
+    print(f"1e7 rows ({size:.0f} MB file), best of {args.repeat}, each in its own process:")
     for name, (dt, mb) in best.items():
         print(f"  {name:18s} {dt:6.2f} s ({dt / b_t:4.2f}x)  peak RSS {mb:7.0f} MB ({mb / b_m:4.2f}x)")
+    i_t, i_m = best["pidtune identify"]
+    print(f"  target: identify within 4x the time ({i_t / b_t:.2f}x: {'met' if i_t <= 4 * b_t else 'NOT met'}) "
+          f"and 2x the peak memory ({i_m / b_m:.2f}x: {'met' if i_m <= 2 * b_m else 'NOT met'}) "
+          f"of the bare read")
+    import yaml
+    p = yaml.safe_load((OUT / "model_1e7.yaml").read_text())["model"]
+    print(f"  fit: {p['params']} (true {TRUE}), converged {p['converged']}, {p['iterations']} iterations")
     proc = subprocess.run([py, "-c", _PROFILE, str(big)], capture_output=True, text=True,
                           check=True, cwd=ROOT)
     print("  inside identify: " + proc.stdout.strip())
