@@ -379,11 +379,9 @@ def _seconds(name, col, t, keep, lines, time_unit, numeric, notes, steps=None):
         time_unit = "ms"
         notes.append(f"time column {col!r} read as epoch milliseconds (first value {t[0]:.0f}); "
                      f"give --time-unit s if it is seconds")
-    dt = np.diff(t)
-    bad = dt <= 0
+    bad = t[1:] <= t[:-1]             # a boolean pass, not a float copy of the intervals
     if steps is not None and bad.any():
-        bad &= ~((dt == 0) & (np.diff(steps) != 0))
-    del dt
+        bad &= ~((t[1:] == t[:-1]) & (steps[1:] != steps[:-1]))
     if bad.any():
         i = int(np.argmax(bad))
         scale = _TIME_UNITS.get(time_unit, 1.0) if numeric else 1.0
@@ -450,13 +448,15 @@ def detect_steps(t: np.ndarray, u: np.ndarray, rel: float = 0.05) -> list[dict]:
     Returns ``[{time, size}]``; a jump spread over consecutive samples (a fast
     ramp) counts as one step at its first sample.
     """
-    du = np.diff(u)
     span = float(np.ptp(u))
     if span == 0:
         return []
-    big = np.abs(du) > rel * span
+    # the jumps first, then their sizes: no float copy of a long input's differences
+    moved = np.flatnonzero(u[1:] != u[:-1])
+    jumps = u[moved + 1] - u[moved]
+    big = np.abs(jumps) > rel * span
+    idx, du = moved[big], dict(zip(moved[big].tolist(), jumps[big].tolist()))
     steps, i = [], 0
-    idx = np.flatnonzero(big)
     while i < idx.size:
         j = i
         while j + 1 < idx.size and idx[j + 1] == idx[j] + 1 and np.sign(du[idx[j + 1]]) == np.sign(du[idx[i]]):
