@@ -50,31 +50,34 @@ def residual_tests(e: np.ndarray, u: np.ndarray, lags: int = 25) -> dict:
     }
 
 
-def lagged_products(e: np.ndarray, v: np.ndarray, lags: int, block: int = 4096,
+def lagged_products(e: np.ndarray, v: np.ndarray, lags: int, block: int = 1 << 15,
                     centre: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
     """``S[k] = [sum_i e[i+k] e[i], sum_i e[i+k] v[i]]`` for k = 0..lags, and ``sum_i v[i]^2``
     (in ``S[0, 2]``), of e and v less ``centre`` (their means, say): ``(lags + 1, 3)``.
 
-    Per block of samples, the lagged copies of e (a window matrix that stays in cache)
-    multiply the block of [e, v]: the same sums as 2 lags + 1 dot products over the whole
-    record, which each read it from memory again, and no centred copy of a long record.
+    Block by block of samples (with the ``lags`` samples after it), centred into two small
+    buffers that stay in cache, each lagged product a dot product there: the same sums as
+    2 lags + 1 dot products over the whole record, which each read it from memory again,
+    and no centred copy of a long record.
     """
-    from numpy.lib.stride_tricks import sliding_window_view
-
     n = e.size
     me, mv = centre
     out = np.zeros((lags + 1, 3))
-    pair = np.empty((min(block, n), 2))
+    m_max = min(block, n)
+    seg_buf, v_buf = np.empty(m_max + lags), np.empty(m_max)
     for i0 in range(0, n, block):
         i1 = min(i0 + block, n)
-        m = i1 - i0
-        pair[:m, 0], pair[:m, 1] = e[i0:i1], v[i0:i1]
-        pair[:m] -= (me, mv)
-        seg = e[i0:i1 + lags] if i1 + lags <= n else np.concatenate([e[i0:n], np.full(i1 + lags - n, me)])
-        W = np.ascontiguousarray(sliding_window_view(seg, lags + 1)[:m])
-        W -= me                      # the padding beyond the record centres to 0
-        out[:, :2] += W.T @ pair[:m]
-        out[0, 2] += float(pair[:m, 1] @ pair[:m, 1])
+        m, hi = i1 - i0, min(i1 + lags, n)
+        seg = seg_buf[:m + lags]
+        np.subtract(e[i0:hi], me, out=seg[:hi - i0])
+        seg[hi - i0:] = 0.0                    # beyond the record: no product
+        vb = v_buf[:m]
+        np.subtract(v[i0:i1], mv, out=vb)
+        head = seg[:m]
+        for k in range(lags + 1):
+            out[k, 0] += seg[k:k + m] @ head
+            out[k, 1] += seg[k:k + m] @ vb
+        out[0, 2] += vb @ vb
     return out
 
 
