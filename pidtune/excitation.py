@@ -117,7 +117,8 @@ def _check_output(y: np.ndarray, ycol, name: str) -> None:
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """``[(start, stop)]`` of the runs of True in ``mask`` (stop exclusive)."""
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    pad = np.zeros(1, np.int8)          # int8 throughout: [0] alone would promote to int64
+    edges = np.flatnonzero(np.diff(np.concatenate([pad, mask.astype(np.int8), pad])))
     return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
 
 
