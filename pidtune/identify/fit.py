@@ -64,7 +64,7 @@ def interpolated_jacobian(coarse: Problem, res, fine: Problem, x) -> np.ndarray 
     linear = fine.linear_columns()
     for i in range(x.size):
         if i in linear:
-            J[:, i] = linear[i](x, None)
+            linear[i](x, None, out=J[:, i])
             continue
         for j, (pc, pf) in enumerate(zip(coarse.preps, fine.preps)):
             col = res.jacobian[coarse.offsets_at[j]:coarse.offsets_at[j + 1], i]

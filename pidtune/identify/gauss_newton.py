@@ -74,7 +74,8 @@ def numerical_jacobian(fun: Callable, theta: np.ndarray, r0: np.ndarray, lower, 
                        forward: bool = False, skip=None, out: np.ndarray | None = None) -> np.ndarray:
     """Jacobian of ``fun`` at ``theta`` by central differences (one-sided at bounds).
 
-    ``linear`` maps a column index to a function ``(theta, r0)`` returning that column exactly.
+    ``linear`` maps a column index to a function ``(theta, r0, out)`` writing that column,
+    exactly, into ``out`` (a contiguous column of J).
     ``forward`` uses first-order forward differences (one simulation a column instead of
     two; relative error about the step, 1e-5, which leaves the fixed point unchanged).
     Columns flagged in ``skip`` (parameters held fixed) are left zero. ``out``: a Jacobian
@@ -91,7 +92,7 @@ def numerical_jacobian(fun: Callable, theta: np.ndarray, r0: np.ndarray, lower, 
             J[:, i] = 0.0
             continue
         if linear and i in linear:
-            J[:, i] = linear[i](theta, r0)
+            linear[i](theta, r0, out=J[:, i])
             continue
         col = J[:, i]                                # contiguous: written in place
         h = hs[i]
@@ -277,7 +278,8 @@ def gauss_newton(fun: Callable[[np.ndarray], np.ndarray], theta0, lower, upper, 
     scale : array_like, optional
         Typical magnitude of each parameter (for difference steps and the step test).
     linear : dict, optional
-        Columns of the Jacobian given exactly, ``{index: f(theta, r) -> column}``.
+        Columns of the Jacobian given exactly, ``{index: f(theta, r, out)}`` writing the
+        column into ``out``.
     forward : bool
         Forward-difference Jacobian (see :func:`numerical_jacobian`), for long records
         polished from a converged start.

@@ -209,34 +209,40 @@ class Problem:
         return r if ok else np.full(n, np.inf)
 
     # -- exact Jacobian columns ------------------------------------------------------------
-    def _block(self, j: int, col: np.ndarray | float) -> np.ndarray:
-        """The Jacobian column -sqrt(w) col on record j's rows (zero on the others)."""
-        if len(self.preps) == 1:
-            out = np.empty(int(self.offsets_at[-1]))
-            out[:] = col
+    def _block(self, j: int, col: np.ndarray | float, out: np.ndarray | None = None) -> np.ndarray:
+        """The Jacobian column -sqrt(w) col on record j's rows (zero on the others), written
+        into ``out`` when given (a column of the Jacobian: no copy of a long column)."""
+        n = int(self.offsets_at[-1])
+        out = np.empty(n) if out is None else out
+        a, b = self.offsets_at[j], self.offsets_at[j + 1]
+        if len(self.preps) > 1:
+            out[:a] = 0.0
+            out[b:] = 0.0
+        part = out[a:b]
+        if isinstance(col, np.ndarray):
+            np.negative(col, out=part)
         else:
-            out = np.zeros(int(self.offsets_at[-1]))
-            out[self.offsets_at[j]:self.offsets_at[j + 1]] = col
-        part = out[self.offsets_at[j]:self.offsets_at[j + 1]]
-        np.negative(part, out=part)
+            part.fill(-float(col))
         if not self.unit_w[j]:
             part *= self.sqrt_w[j]
         return out
 
     def linear_columns(self) -> dict:
-        """Exact columns: offsets, initial states, the gain of a named structure, u0."""
+        """Exact columns: offsets, initial states, the gain of a named structure, u0.
+
+        Each is ``f(x, r, out=None)``, the column at ``x``, written into ``out`` when given."""
         cols = {}
         for j, s in enumerate(self.slots):
             if s["y0"] is not None:
-                cols[s["y0"]] = lambda x, r, j=j: self._block(j, 1.0)
+                cols[s["y0"]] = lambda x, r, out=None, j=j: self._block(j, 1.0, out)
             for i, idx in enumerate(s["eta"]):
-                cols[idx] = lambda x, r, j=j, i=i: self._block(j, self.components(x)[j][1][:, i])
+                cols[idx] = lambda x, r, out=None, j=j, i=i: self._block(j, self.components(x)[j][1][:, i], out)
             if s["u0"] is not None:
-                cols[s["u0"]] = lambda x, r, j=j: self._block(j, -self._unit_u0(x, j))
+                cols[s["u0"]] = lambda x, r, out=None, j=j: self._block(j, -self._unit_u0(x, j), out)
         if self.names[0] == "K" and 0 in self.free:
             k = self.free.index(0)
 
-            def d_gain(x, r):
+            def d_gain(x, r, out=None):
                 if x[k] == 0:
                     xx = x.copy()
                     xx[k] = 1.0
@@ -245,7 +251,7 @@ class Problem:
                 else:
                     comps = self.components(x)
                     scale = x[k]
-                out = np.empty(int(self.offsets_at[-1]))
+                out = np.empty(int(self.offsets_at[-1])) if out is None else out
                 for j in range(len(self.preps)):
                     part = out[self.offsets_at[j]:self.offsets_at[j + 1]]
                     np.multiply(comps[j][0], -1.0 / scale, out=part)
