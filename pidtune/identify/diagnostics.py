@@ -50,7 +50,7 @@ def residual_tests(e: np.ndarray, u: np.ndarray, lags: int = 25) -> dict:
     }
 
 
-def lagged_products(e: np.ndarray, v: np.ndarray, lags: int, block: int = 1 << 15,
+def lagged_products(e: np.ndarray, v: np.ndarray, lags: int, block: int = 8192,
                     centre: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
     """``S[k] = [sum_i e[i+k] e[i], sum_i e[i+k] v[i]]`` for k = 0..lags, and ``sum_i v[i]^2``
     (in ``S[0, 2]``), of e and v less ``centre`` (their means, say): ``(lags + 1, 3)``.
@@ -58,7 +58,9 @@ def lagged_products(e: np.ndarray, v: np.ndarray, lags: int, block: int = 1 << 1
     Block by block of samples (with the ``lags`` samples after it), centred into two small
     buffers that stay in cache, each lagged product a dot product there: the same sums as
     2 lags + 1 dot products over the whole record, which each read it from memory again,
-    and no centred copy of a long record.
+    and no centred copy of a long record. The blocks stay under 10,000 samples, where
+    OpenBLAS computes a dot product on one thread (threads woken for each of some 30,000
+    short products cost seconds on a busy machine).
     """
     n = e.size
     me, mv = centre
