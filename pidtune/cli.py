@@ -138,6 +138,11 @@ def main(argv: list[str] | None = None) -> None:
 
 
 def _run(argv: list[str]) -> None:
+    # numpy asks for transparent huge pages on large arrays; where the kernel defragments
+    # for them on demand (THP defrag "madvise") every fresh 80 MB array of a long log can
+    # stall in compaction: 1.5 s of system time in identify on 1e7 rows. Before numpy loads;
+    # a NUMPY_MADVISE_HUGEPAGE given by the user wins.
+    os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
     debug = _debug_wanted(argv)
     warnings.showwarning = _warning_line
     warnings.filterwarnings("default")
