@@ -143,6 +143,10 @@ def _run(argv: list[str]) -> None:
     # stall in compaction: 1.5 s of system time in identify on 1e7 rows. Before numpy loads;
     # a NUMPY_MADVISE_HUGEPAGE given by the user wins.
     os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
+    # OpenBLAS threads a dot product or J^T J over a long record, memory-bound work a second
+    # thread does not speed up; on a busy machine the woken threads spin for the core (a
+    # third of identify's CPU time on 1e7 rows). Parallel work is batch's, one loop a worker.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     debug = _debug_wanted(argv)
     warnings.showwarning = _warning_line
     warnings.filterwarnings("default")

@@ -41,8 +41,10 @@ def noise_sigma(x: np.ndarray) -> float:
     x = np.asarray(x, dtype=float)
     if x.size < 5:
         return 0.0
-    d2 = np.diff(x, 2)
-    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
+    d2 = np.diff(x, 2)                   # our own array: the medians may reorder it
+    d2 -= np.median(d2, overwrite_input=True)
+    np.abs(d2, out=d2)
+    return float(1.4826 * np.median(d2, overwrite_input=True) / np.sqrt(6.0))
 
 
 def _level(x: np.ndarray) -> float:
