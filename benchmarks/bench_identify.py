@@ -68,11 +68,16 @@ def write_log(path: Path, n: int, Ts: float, seed: int, chunk: int = 2_000_000) 
                 fh, index=False, header=a == 0, float_format="%.8g")
 
 
-def wall(cmd: list[str]) -> tuple[float, float]:
+#: The process settings ``pidtune`` makes for itself (pidtune/cli.py) unless they are set.
+CLI_ENV = {"NUMPY_MADVISE_HUGEPAGE": "0", "OPENBLAS_NUM_THREADS": "1"}
+
+
+def wall(cmd: list[str], env: dict | None = None) -> tuple[float, float]:
     """``(seconds, peak RSS in MB)`` of a child process (GNU time's maximum resident set)."""
     t0 = time.perf_counter()
     proc = subprocess.run(["/usr/bin/time", "-f", "%M"] + cmd, check=True,
-                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                          env=None if env is None else {**os.environ, **env})
     dt = time.perf_counter() - t0
     kb = int(proc.stderr.strip().splitlines()[-1])
     return dt, kb / 1024.0
@@ -219,8 +224,10 @@ def bench_big(args) -> None:
         write_log(big, 10_000_000, 0.001, 4)
     py = sys.executable
     size = big.stat().st_size / 2 ** 20
+    bare = [py, "-c", f"import pandas; pandas.read_csv({str(big)!r})"]
     runs = {
-        "bare read_csv": [py, "-c", f"import pandas; pandas.read_csv({str(big)!r})"],
+        "bare read_csv": bare,
+        "bare, CLI settings": bare,
         "load_experiment": [py, "-c", "import sys; from pidtune.experiment import load_experiment; "
                                       f"load_experiment({str(big)!r})"],
         "pidtune identify": [py, "-m", "pidtune", "identify", str(big), "-o", str(OUT / "model_1e7.yaml")],
@@ -228,7 +235,7 @@ def bench_big(args) -> None:
     best = {}
     for _ in range(args.repeat):
         for name, cmd in runs.items():
-            dt, mb = wall(cmd)
+            dt, mb = wall(cmd, CLI_ENV if name == "bare, CLI settings" else None)
             old = best.get(name)
             best[name] = (dt, mb) if old is None else (min(old[0], dt), min(old[1], mb))
     b_t, b_m = best["bare read_csv"]
@@ -239,11 +246,13 @@ def bench_big(args) -> None:
     print(f"  target: identify within 4x the time ({i_t / b_t:.2f}x: {'met' if i_t <= 4 * b_t else 'NOT met'}) "
           f"and 2x the peak memory ({i_m / b_m:.2f}x: {'met' if i_m <= 2 * b_m else 'NOT met'}) "
           f"of the bare read")
+    s_t = best["bare, CLI settings"][0]
+    print(f"  (against the bare read with pidtune's process settings {CLI_ENV}: {i_t / s_t:.2f}x the time)")
     import yaml
     p = yaml.safe_load((OUT / "model_1e7.yaml").read_text())["model"]
     print(f"  fit: {p['params']} (true {TRUE}), converged {p['converged']}, {p['iterations']} iterations")
     proc = subprocess.run([py, "-c", _PROFILE, str(big)], capture_output=True, text=True,
-                          check=True, cwd=ROOT)
+                          check=True, cwd=ROOT, env={**CLI_ENV, **os.environ})
     print("  inside identify: " + proc.stdout.strip())
 
 

@@ -56,10 +56,10 @@ def lagged_products(e: np.ndarray, v: np.ndarray, lags: int, block: int = 8192,
     (in ``S[0, 2]``), of e and v less ``centre`` (their means, say): ``(lags + 1, 3)``.
 
     Block by block of samples (with the ``lags`` samples after it), centred into two small
-    buffers that stay in cache, each lagged product a dot product there: the same sums as
-    2 lags + 1 dot products over the whole record, which each read it from memory again,
+    buffers that stay in cache, all lags of a block in one correlation there: the same sums
+    as 2 lags + 1 dot products over the whole record, which each read it from memory again,
     and no centred copy of a long record. The blocks stay under 10,000 samples, where
-    OpenBLAS computes a dot product on one thread (threads woken for each of some 30,000
+    OpenBLAS computes a dot product on one thread (threads woken for each of some 60,000
     short products cost seconds on a busy machine).
     """
     n = e.size
@@ -75,10 +75,9 @@ def lagged_products(e: np.ndarray, v: np.ndarray, lags: int, block: int = 8192,
         seg[hi - i0:] = 0.0                    # beyond the record: no product
         vb = v_buf[:m]
         np.subtract(v[i0:i1], mv, out=vb)
-        head = seg[:m]
-        for k in range(lags + 1):
-            out[k, 0] += seg[k:k + m] @ head
-            out[k, 1] += seg[k:k + m] @ vb
+        # "valid" correlation: entry k is sum_i seg[i + k] x[i], one call for all lags
+        out[:, 0] += np.correlate(seg, seg[:m], "valid")
+        out[:, 1] += np.correlate(seg, vb, "valid")
         out[0, 2] += vb @ vb
     return out
 
