@@ -136,14 +136,16 @@ def clipped_stretches(u: np.ndarray, y: np.ndarray) -> list[dict]:
     """
     u, y = np.asarray(u, dtype=float), np.asarray(y, dtype=float)
     first = int(np.argmax(u != u[0]))
-    dy = np.abs(np.diff(y))
-    steps = dy[dy > 0]
-    resolution = float(np.min(steps)) if steps.size else 0.0
+    resolution = None                   # the smallest output step: found once a run needs it
     out = []
     for side, level in (("high", float(np.max(y))), ("low", float(np.min(y)))):
         for start, stop in _runs(y == level):
             if stop - start < MIN_RUN or start <= first or start < 3:
                 continue
+            if resolution is None:
+                dy = np.abs(np.diff(y))
+                steps = dy[dy > 0]
+                resolution = float(np.min(steps)) if steps.size else 0.0
             rest = np.concatenate([y[:start], y[stop:]])
             sigma = noise_sigma(rest)
             change = abs(level - y[start - 3])
