@@ -130,32 +130,45 @@ _CHUNK = 1 << 16
 def linear_filter(num, den, x: np.ndarray, delay: int = 0) -> np.ndarray:
     """y = num(z^-1)/den(z^-1) x with zero initial conditions (as ``scipy.signal.lfilter``).
 
-    The denominator is a banded lower-triangular (Toeplitz) solve, BLAS ``dtbsv`` with a
-    unit diagonal, in chunks of 65,536 samples sharing one small band: the samples of the
-    previous chunk that the first rows need move to the right-hand side. A band for the
-    whole record would cost (order + 1) N numbers written per simulation (240 MB at 1e7
-    samples, slower than the solve itself). ``delay`` d applies the filter to x[k - d]
-    (zero before the start), shifting the numerator's output instead of copying x.
+    In chunks of 65,536 samples: the numerator, applied to x[k - d] (zero before the
+    start), is convolved into the output chunk (only the taps' few samples before it are
+    needed), then the denominator solved there in place, a banded lower-triangular
+    (Toeplitz) solve, BLAS ``dtbsv`` with a unit diagonal sharing one small band: the
+    samples of the previous chunk that the first rows need move to the right-hand side.
+    A band for the whole record would cost (order + 1) N numbers written per simulation
+    (240 MB at 1e7 samples, slower than the solve itself), and a whole-record convolution
+    a second long array. ``delay`` d shifts the numerator's input instead of copying x.
     """
     num = np.asarray(num, dtype=float) / den[0]
     den = np.asarray(den, dtype=float) / den[0]
     n = x.size
-    if delay > 0:
-        v = np.zeros(n)
+    kd, nb = den.size - 1, num.size - 1
+    if kd == 0 and nb == 0:
+        y = np.zeros(n)
         if delay < n:
-            v[delay:] = np.convolve(x[:n - delay], num)[:n - delay]
-    else:
-        v = np.convolve(x, num)[:n] if num.size > 1 else x * num[0]
-    kd = den.size - 1
-    if kd == 0:
-        return v
+            np.multiply(x[:n - delay], num[0], out=y[delay:])
+        return y
     m = min(n, _CHUNK)
     rows = np.empty((m, kd + 1))
     rows[...] = den
     band = rows.T                                    # Fortran-ordered (kd + 1, m)
-    y = v if v is not x else v.copy()              # solved in place, chunk after chunk
+    y = np.empty(n)
+    pad = np.zeros(m + nb)
     for k0 in range(0, n, m):
         k1 = min(k0 + m, n)
+        # y[k] = sum_j num[j] x[k - d - j] for k in [k0, k1): x over [k0 - d - nb, k1 - d)
+        lo, hi = k0 - delay - nb, k1 - delay
+        if hi <= 0:
+            y[k0:k1] = 0.0
+        elif lo >= 0:
+            y[k0:k1] = np.convolve(x[lo:hi], num, "valid")
+        else:
+            seg = pad[:k1 - k0 + nb]
+            seg[:-lo] = 0.0
+            seg[-lo:] = x[:hi]
+            y[k0:k1] = np.convolve(seg, num, "valid")
+        if kd == 0:
+            continue
         for j in range(min(kd, k1 - k0) if k0 else 0):
             y[k0 + j] -= float(den[j + 1:] @ y[k0 + j - np.arange(j + 1, kd + 1)])
         out = blas.dtbsv(kd, band[:, :k1 - k0], y[k0:k1], lower=1, diag=1, overwrite_x=1)
