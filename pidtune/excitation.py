@@ -48,7 +48,8 @@ def noise_sigma(x: np.ndarray) -> float:
 
 
 def _level(x: np.ndarray) -> float:
-    return float(np.max(np.abs(x)))
+    """max |x|, from the extremes (no array of |x|; NaN propagates as before)."""
+    return float(np.maximum(np.abs(np.max(x)), np.abs(np.min(x))))
 
 
 def _distinct_levels(u: np.ndarray, limit: int) -> int:

@@ -108,7 +108,7 @@ class Experiment:
 
     @property
     def sample_time(self) -> float:
-        return float(np.median(np.diff(self.t)))
+        return float(np.median(np.diff(self.t), overwrite_input=True))    # its own intervals
 
     def to_section(self) -> dict:
         """The ``experiment`` section of DESIGN.md §2."""

@@ -42,12 +42,16 @@ _UNIFORM_RTOL = 1e-6
 
 def is_uniform(t: np.ndarray) -> bool:
     """True when all sample intervals equal the median to a relative 1e-6."""
-    dt = np.diff(t)
-    if dt.size == 0:
+    if t.size < 2:
         return True
-    lo, hi = float(dt.min()), float(dt.max())
+    # the extreme intervals chunk by chunk (no array of 1e7 intervals for a uniform log)
+    lo, hi = np.inf, -np.inf
+    for a in range(0, t.size - 1, _CHUNK):
+        d = np.diff(t[a:a + _CHUNK + 1])
+        lo, hi = float(np.minimum(lo, d.min())), float(np.maximum(hi, d.max()))   # NaN stays
     if hi - lo <= _UNIFORM_RTOL * lo:          # then every interval is that close to the median
         return True
+    dt = np.diff(t)
     med = float(np.median(dt))
     return bool(np.all(np.abs(dt - med) <= _UNIFORM_RTOL * med))
 

@@ -111,9 +111,9 @@ def prepare(rec: Record) -> Prepared:
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(u))):
         k = int(np.flatnonzero(~(np.isfinite(t) & np.isfinite(u)))[0])
         raise DataError(f"{name}row {k}: time and input must be finite numbers")
-    dt = np.diff(t)
-    if np.any(dt < 0):
-        k = int(np.flatnonzero(dt < 0)[0]) + 1
+    back = t[1:] < t[:-1]             # a boolean pass, no float copy of the intervals
+    if back.any():
+        k = int(np.argmax(back)) + 1
         raise DataError(f"{name}row {k}: time {t[k]:g} is before the previous row's {t[k - 1]:g} "
                         f"(time may repeat at a step, never decrease)")
     if not t[-1] > t[0]:
