@@ -55,7 +55,7 @@ def _level(x: np.ndarray) -> float:
 def _distinct_levels(u: np.ndarray, limit: int) -> int:
     """The number of distinct values of ``u``, counted exactly up to ``limit`` (beyond it, some
     number above): from the values of its runs, without sorting a long log."""
-    runs = u[np.r_[0, np.flatnonzero(np.diff(u)) + 1]]
+    runs = u[np.r_[0, np.flatnonzero(u[1:] != u[:-1]) + 1]]     # a boolean pass, not the differences
     head = np.unique(runs[:10_000]).size
     return head if head > limit or runs.size <= 10_000 else int(np.unique(runs).size)
 
