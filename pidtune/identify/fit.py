@@ -8,7 +8,12 @@ The stages, each a bounded Gauss-Newton run (:mod:`.gauss_newton`) on a
    fifth of the record) when the record is longer than 40,000 samples, or on one of
    20,000 when it is irregularly sampled (its simulation is exact but slower);
 3. the polish on the exact record, from next to the optimum (forward differences when
-   a coarse stage ran: half the simulations per Jacobian, the same fixed point).
+   a coarse stage ran: half the simulations per Jacobian, the same fixed point). Its
+   first step uses the last coarse Jacobian interpolated to the record (no simulation);
+   every later Jacobian is computed on the record, and convergence is judged only on
+   those (:func:`~.gauss_newton.gauss_newton`). A regular 1e7-sample log takes five
+   simulations of the record: its residual at the start, after each of two steps, and
+   one Jacobian (two forward differences) between them.
 
 A parameter whose Jacobian column is zero at the start (the delay of a log whose input
 never moves) is held and reported as not identifiable. Robust fits (``loss="huber"``,
