@@ -111,11 +111,32 @@ def _check_output(y: np.ndarray, ycol, name: str) -> None:
     if span <= RESOLUTION * _level(y):
         raise DataError(f"{name}: column {ycol!r} moves by only {span:.3g} at a level of {_level(y):.6g}, "
                         f"below the resolution of the log: the output does not respond; check --output")
+    spread = float(np.std(y))
+    if spread > 2.0 * _noise_bound(y):
+        return                               # the noise cannot reach half the spread
     sigma = noise_sigma(y)
-    if np.std(y) <= 2.0 * sigma:
+    if spread <= 2.0 * sigma:
         raise DataError(f"{name}: column {ycol!r} does not respond to the input: its spread "
-                        f"({np.std(y):.3g}) is within its noise ({sigma:.3g}); check --output, or "
+                        f"({spread:.3g}) is within its noise ({sigma:.3g}); check --output, or "
                         f"log a larger step")
+
+
+def _noise_bound(x: np.ndarray, block: int = 1 << 16) -> float:
+    """An upper bound of :func:`noise_sigma` from the mean square q of the second
+    differences d, without their medians (two partial sorts of a long log).
+
+    At least 3/4 of the d lie within b = 2 sqrt(q) (Markov on d^2), so the middle order
+    statistics do: |median d| < b; then |d - median d| <= |d| + b, whose median is
+    below 2b. Hence noise_sigma < 1.4826 * 4 sqrt(q) / sqrt(6) (1% added for rounding);
+    inf for short records, where the medians are cheap.
+    """
+    if x.size < 1000:
+        return np.inf
+    q = 0.0
+    for a in range(0, x.size - 2, block):
+        d = np.diff(x[a:a + block + 2], 2)
+        q += float(d @ d)
+    return 1.01 * 1.4826 * 4.0 * np.sqrt(q / (x.size - 2)) / np.sqrt(6.0)
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

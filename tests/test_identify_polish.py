@@ -68,3 +68,27 @@ def test_lagged_products_are_the_plain_lagged_sums(n, block):
         assert got[k, 0] == pytest.approx(float(ec[k:] @ ec[:n - k]), rel=1e-12, abs=1e-9)
         assert got[k, 1] == pytest.approx(float(ec[k:] @ vc[:n - k]), rel=1e-12, abs=1e-9)
     assert got[0, 2] == pytest.approx(float(vc @ vc), rel=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["white", "walk", "cauchy", "steps"])
+def test_noise_bound_is_above_the_noise_scale(kind):
+    from pidtune.excitation import _noise_bound, noise_sigma
+    rng = np.random.default_rng(len(kind))
+    n = 50_000
+    x = {"white": rng.standard_normal(n), "walk": np.cumsum(rng.standard_normal(n)),
+         "cauchy": rng.standard_cauchy(n),
+         "steps": np.round(3 * rng.standard_normal(n)) / 3 + 10.0 * (np.arange(n) > n // 2)}[kind]
+    assert noise_sigma(x) < _noise_bound(x)
+
+
+def test_long_log_whose_output_is_only_noise_is_refused(tmp_path, capsys):
+    n = 20_000
+    rng = np.random.default_rng(5)
+    t = np.arange(n) * 0.1
+    u = (t > 100).astype(float)
+    y = 20 + 0.1 * rng.standard_normal(n)
+    path = tmp_path / "flat.csv"
+    path.write_text("t,u,y\n" + "".join(f"{a:.10g},{b:.10g},{c:.10g}\n" for a, b, c in zip(t, u, y)))
+    r = run_in_process(capsys, "identify", path)
+    assert r.returncode == 2
+    assert "does not respond" in r.stderr and "Traceback" not in r.stderr
