@@ -280,7 +280,7 @@ class Fitter:
         the bound; keep the refit when it is no worse. A second lag running to zero only
         matters at second order (its first-order effect is a delay), so Gauss-Newton creeps
         towards the bound without reaching it; the probe puts it there."""
-        from .gauss_newton import gram_covariance
+        from .covariance import gram_covariance
         free = ~res.held & ~res.at_bound
         G = res.gram_of(res.jacobian)
         cov, _ = gram_covariance(G[np.ix_(free, free)], 2 * res.cost, res.residual.size)
