@@ -41,18 +41,21 @@ def noise_sigma(x: np.ndarray) -> float:
     x = np.asarray(x, dtype=float)
     if x.size < 5:
         return 0.0
-    d2 = np.diff(x, 2)
-    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
+    d2 = np.diff(x, 2)                   # our own array: the medians may reorder it
+    d2 -= np.median(d2, overwrite_input=True)
+    np.abs(d2, out=d2)
+    return float(1.4826 * np.median(d2, overwrite_input=True) / np.sqrt(6.0))
 
 
 def _level(x: np.ndarray) -> float:
-    return float(np.max(np.abs(x)))
+    """max |x|, from the extremes (no array of |x|; NaN propagates as before)."""
+    return float(np.maximum(np.abs(np.max(x)), np.abs(np.min(x))))
 
 
 def _distinct_levels(u: np.ndarray, limit: int) -> int:
     """The number of distinct values of ``u``, counted exactly up to ``limit`` (beyond it, some
     number above): from the values of its runs, without sorting a long log."""
-    runs = u[np.r_[0, np.flatnonzero(np.diff(u)) + 1]]
+    runs = u[np.r_[0, np.flatnonzero(u[1:] != u[:-1]) + 1]]     # a boolean pass, not the differences
     head = np.unique(runs[:10_000]).size
     return head if head > limit or runs.size <= 10_000 else int(np.unique(runs).size)
 
@@ -108,16 +111,38 @@ def _check_output(y: np.ndarray, ycol, name: str) -> None:
     if span <= RESOLUTION * _level(y):
         raise DataError(f"{name}: column {ycol!r} moves by only {span:.3g} at a level of {_level(y):.6g}, "
                         f"below the resolution of the log: the output does not respond; check --output")
+    spread = float(np.std(y))
+    if spread > 2.0 * _noise_bound(y):
+        return                               # the noise cannot reach half the spread
     sigma = noise_sigma(y)
-    if np.std(y) <= 2.0 * sigma:
+    if spread <= 2.0 * sigma:
         raise DataError(f"{name}: column {ycol!r} does not respond to the input: its spread "
-                        f"({np.std(y):.3g}) is within its noise ({sigma:.3g}); check --output, or "
+                        f"({spread:.3g}) is within its noise ({sigma:.3g}); check --output, or "
                         f"log a larger step")
+
+
+def _noise_bound(x: np.ndarray, block: int = 1 << 16) -> float:
+    """An upper bound of :func:`noise_sigma` from the mean square q of the second
+    differences d, without their medians (two partial sorts of a long log).
+
+    At least 3/4 of the d lie within b = 2 sqrt(q) (Markov on d^2), so the middle order
+    statistics do: |median d| < b; then |d - median d| <= |d| + b, whose median is
+    below 2b. Hence noise_sigma < 1.4826 * 4 sqrt(q) / sqrt(6) (1% added for rounding);
+    inf for short records, where the medians are cheap.
+    """
+    if x.size < 1000:
+        return np.inf
+    q = 0.0
+    for a in range(0, x.size - 2, block):
+        d = np.diff(x[a:a + block + 2], 2)
+        q += float(d @ d)
+    return 1.01 * 1.4826 * 4.0 * np.sqrt(q / (x.size - 2)) / np.sqrt(6.0)
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """``[(start, stop)]`` of the runs of True in ``mask`` (stop exclusive)."""
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    pad = np.zeros(1, np.int8)          # int8 throughout: [0] alone would promote to int64
+    edges = np.flatnonzero(np.diff(np.concatenate([pad, mask.astype(np.int8), pad])))
     return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
 
 
@@ -133,14 +158,16 @@ def clipped_stretches(u: np.ndarray, y: np.ndarray) -> list[dict]:
     """
     u, y = np.asarray(u, dtype=float), np.asarray(y, dtype=float)
     first = int(np.argmax(u != u[0]))
-    dy = np.abs(np.diff(y))
-    steps = dy[dy > 0]
-    resolution = float(np.min(steps)) if steps.size else 0.0
+    resolution = None                   # the smallest output step: found once a run needs it
     out = []
     for side, level in (("high", float(np.max(y))), ("low", float(np.min(y)))):
         for start, stop in _runs(y == level):
             if stop - start < MIN_RUN or start <= first or start < 3:
                 continue
+            if resolution is None:
+                dy = np.abs(np.diff(y))
+                steps = dy[dy > 0]
+                resolution = float(np.min(steps)) if steps.size else 0.0
             rest = np.concatenate([y[:start], y[stop:]])
             sigma = noise_sigma(rest)
             change = abs(level - y[start - 3])

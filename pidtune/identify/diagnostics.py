@@ -14,9 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .gauss_newton import gram_svd
+from .covariance import gram_svd
 
-__all__ = ["residual_tests", "pole_zero_notes", "cancelled_pairs", "identifiability_notes", "COND_WARN"]
+__all__ = ["residual_tests", "lagged_products", "pole_zero_notes", "cancelled_pairs", "identifiability_notes",
+           "COND_WARN"]
 
 #: Column-scaled Jacobian condition number above which two parameters are named.
 COND_WARN = 1e6
@@ -26,17 +27,19 @@ def residual_tests(e: np.ndarray, u: np.ndarray, lags: int = 25) -> dict:
     """Residual autocorrelation (lags 1..M) and residual-input cross-correlation (lags 0..M).
 
     Both normalised to [-1, 1]; under white residuals independent of the input each is
-    within +-2.576/sqrt(N) with 99% probability.
+    within +-2.576/sqrt(N) with 99% probability. The lagged products are summed block by
+    block (:func:`lagged_products`): one pass over a long record instead of 2M + 1.
     """
-    e = np.asarray(e, dtype=float) - np.mean(e)
-    v = np.asarray(u, dtype=float) - np.mean(u)
+    e = np.asarray(e, dtype=float)
+    v = np.asarray(u, dtype=float)
     n = e.size
     lags = int(min(lags, n // 4))
     bound = 2.576 / np.sqrt(n)
-    ee = float(e @ e) or 1.0
-    vv = float(v @ v) or 1.0
-    acf = np.array([float(e[k:] @ e[:n - k]) / ee for k in range(1, lags + 1)])
-    xcf = np.array([float(e[k:] @ v[:n - k]) / np.sqrt(ee * vv) for k in range(0, lags + 1)])
+    sums = lagged_products(e, v, lags, centre=(float(np.mean(e)), float(np.mean(v))))
+    ee = float(sums[0, 0]) or 1.0
+    vv = float(sums[0, 2]) or 1.0
+    acf = sums[1:, 0] / ee
+    xcf = sums[:, 1] / np.sqrt(ee * vv)
     return {
         "lags": lags, "bound_99": float(bound),
         "autocorrelation": {"max_abs": float(np.max(np.abs(acf))) if acf.size else 0.0,
@@ -46,6 +49,38 @@ def residual_tests(e: np.ndarray, u: np.ndarray, lags: int = 25) -> dict:
                               "exceeds_bound": bool(np.any(np.abs(xcf) > bound)),
                               "values": [float(a) for a in xcf]},
     }
+
+
+def lagged_products(e: np.ndarray, v: np.ndarray, lags: int, block: int = 8192,
+                    centre: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """``S[k] = [sum_i e[i+k] e[i], sum_i e[i+k] v[i]]`` for k = 0..lags, and ``sum_i v[i]^2``
+    (in ``S[0, 2]``), of e and v less ``centre`` (their means, say): ``(lags + 1, 3)``.
+
+    Block by block of samples (with the ``lags`` samples after it), centred into two small
+    buffers that stay in cache, all lags of a block in one correlation there: the same sums
+    as 2 lags + 1 dot products over the whole record, which each read it from memory again,
+    and no centred copy of a long record. The blocks stay under 10,000 samples, where
+    OpenBLAS computes a dot product on one thread (threads woken for each of some 60,000
+    short products cost seconds on a busy machine).
+    """
+    n = e.size
+    me, mv = centre
+    out = np.zeros((lags + 1, 3))
+    m_max = min(block, n)
+    seg_buf, v_buf = np.empty(m_max + lags), np.empty(m_max)
+    for i0 in range(0, n, block):
+        i1 = min(i0 + block, n)
+        m, hi = i1 - i0, min(i1 + lags, n)
+        seg = seg_buf[:m + lags]
+        np.subtract(e[i0:hi], me, out=seg[:hi - i0])
+        seg[hi - i0:] = 0.0                    # beyond the record: no product
+        vb = v_buf[:m]
+        np.subtract(v[i0:i1], mv, out=vb)
+        # "valid" correlation: entry k is sum_i seg[i + k] x[i], one call for all lags
+        out[:, 0] += np.correlate(seg, seg[:m], "valid")
+        out[:, 1] += np.correlate(seg, vb, "valid")
+        out[0, 2] += vb @ vb
+    return out
 
 
 def _fmt(z: complex) -> str:
