@@ -33,11 +33,13 @@ def setpoint_sequence(t, levels, times):
 
 
 def simulate_pi_loop(t_log, r_log, plant, Kp, Ti, b=1.0, noise=0.0, seed=0, limits=None,
-                     Tt=None, digital_Ts=None, coloured_tau=None, u0=0.0, y0=0.0, dt=0.01):
+                     Tt=None, digital_Ts=None, coloured_tau=None, u0=0.0, y0=0.0, dt=0.01,
+                     noise_samples=None):
     """``(y_log, u_log)``: the measured output and the controller output at the log instants.
 
     plant: dict K, T1, T2, L (L a multiple of dt). The loop starts at rest at y0 = r_log[0],
-    the plant's input at u0 (the plant's rest: y = y0 + G (v - u0)).
+    the plant's input at u0 (the plant's rest: y = y0 + G (v - u0)). ``noise_samples``: the
+    sampled sensor's noise per log sample, given (instead of ``noise`` times a seeded draw).
     """
     K, T1, T2, L = plant["K"], plant["T1"], plant["T2"], plant["L"]
     Ts = float(t_log[1] - t_log[0])
@@ -55,6 +57,8 @@ def simulate_pi_loop(t_log, r_log, plant, Kp, Ti, b=1.0, noise=0.0, seed=0, limi
             acc = a * acc + white[i]
             nf[i] = acc
         n_fine = noise * nf
+    elif noise_samples is not None:
+        n_fine = np.repeat(np.asarray(noise_samples, float), per)
     else:
         n_fine = np.repeat(noise * rng.standard_normal(n_log), per)
     lo, hi = (-math.inf, math.inf) if limits is None else limits

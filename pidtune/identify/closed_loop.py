@@ -14,7 +14,12 @@ Automatica 35, 1999):
   covariance is that of a least-squares fit with coloured residuals,
   s^2 (J^T J)^-1 J^T S S^T J (J^T J)^-1, with S from the fitted loop and s^2 the noise
   variance that gives the residual's energy through S (:func:`sandwich`): white measurement
-  noise is assumed.
+  noise is assumed. Where the simulated actuator sits at a limit the noise does not reach the
+  plant (the loop is open there), so S is the loop's sensitivity linearised about the fitted
+  run, time-varying (:meth:`.closed_loop_sim.LoggedLoop.sensitivity` with the saturation
+  mask); the unsaturated S put the gain's stderr 1.4 times too wide on a log saturated for
+  6% of its samples. The residual's energy per unit noise variance is taken from the
+  unsaturated S (a saturated sample's row of S differs from it, but few samples do).
 * ``direct``: the open-loop fit of u -> y from the logged u. It ignores that u is fed back
   from the noisy y: consistent when the output noise is white at the log's rate and small
   against the setpoint excitation, biased otherwise (coloured noise or disturbances, which
@@ -179,7 +184,8 @@ def describe_mismatch(check: dict, ctrl: Controller) -> str:
 
 def sandwich(problem: ClosedLoopProblem, res) -> tuple[np.ndarray, float]:
     """Covariance of the free parameters under white measurement noise (module docstring):
-    ``(cov, s2)``, s2 the noise variance that leaves the residual's energy through S."""
+    ``(cov, s2)``, s2 the noise variance that leaves the residual's energy through S, S
+    linearised about the fitted run (open where the actuator sat at a limit)."""
     free = ~res.held & ~res.at_bound
     J = res.jacobian[:, free]
     model = problem.model(res.theta)
@@ -189,7 +195,8 @@ def sandwich(problem: ClosedLoopProblem, res) -> tuple[np.ndarray, float]:
     for j, loop in enumerate(problem.loops):
         sl = slice(at[j], at[j + 1])
         Jj = J[sl]
-        W.append(np.column_stack([loop.sensitivity(A, B, C, D, model.delay, c[::-1])[::-1]
+        mask = loop.saturation_mask(A, B, C, D, model.delay)
+        W.append(np.column_stack([loop.sensitivity(A, B, C, D, model.delay, c, mask, transpose=True)
                                   for c in Jj.T]) if Jj.size else Jj)
         imp = np.zeros(loop.n)
         imp[0] = 1.0

@@ -28,6 +28,21 @@ the rest at the start (r0, y0, u0 = the first logged u): zero initial conditions
 
 The same loop with white measurement noise n seen by the controller (y_m = y + n) gives
 y_m = S n, S = A_P A_c / D_L, the loop's sensitivity on the grid (:meth:`LoggedLoop.sensitivity`).
+Where the simulated actuator sits at a limit, the noise does not reach the plant: linearised
+about the simulated run, the applied input's perturbation is zero there, dw = -du on those
+samples (the mask m) and 0 elsewhere. Then
+
+    D_L du = A_P N_y n + U_w dw,    y_m = S n + Y_w dw / D_L,
+
+U_w = q^-d B_P N_y + A_P N_w and Y_w = q^-d B_P (N_w + A_c), a time-varying S_m whose rows on
+the masked samples are the open loop's. Its transpose, which the sandwich covariance needs,
+is the same recursion in reversed time with the two numerators exchanged: for x' = x
+reversed and m' = m reversed,
+
+    g = Y_w / D_L x',    dw' = -(g + U_w / D_L dw') on m',    z' = S x' + A_P N_y / D_L dw',
+
+and S_m^T x = z' reversed (the elimination of K^T [z; a] = [x; 0] of the loop's equations,
+where A_P A_c = D_L + q^-d B_P N_y makes the lag-0 term of the masked recursion 1).
 """
 from __future__ import annotations
 
@@ -230,24 +245,35 @@ class LoggedLoop:
             u_r = _add(u_r, -self.jump * BNy, self.jump * _shift(np.convolve(num2, Ny), d2))
         return {"DL": DL, "y_r": y_r, "u_r": u_r,
                 "y_w": _shift(np.convolve(num, _add(Nw, Ac)), d),
-                "u_w": _add(BNy, np.convolve(den, Nw)), "S": np.convolve(den, Ac)}
+                "u_w": _add(BNy, np.convolve(den, Nw)), "S": np.convolve(den, Ac),
+                "u_n": np.convolve(den, Ny)}
 
     def simulate(self, A, B, C, D, L: float) -> tuple[np.ndarray, np.ndarray, int]:
         """``(dy, u, saturated samples)`` at the log's instants: the output's deviation from the
         rest and the applied controller output (absolute)."""
+        y, v, w = self._simulate_fine(A, B, C, D, L)
+        return y[::self.M], self.u0 + v[::self.M], int(np.count_nonzero(w[::self.M]))
+
+    def saturation_mask(self, A, B, C, D, L: float) -> np.ndarray:
+        """The simulation steps (``n M`` of them) on which the simulated actuator sits at a limit."""
+        return self._simulate_fine(A, B, C, D, L)[2] != 0.0
+
+    def _simulate_fine(self, A, B, C, D, L: float):
+        """``(dy, v, w)`` on the simulation grid: output, applied input (deviations), sat(u) - u."""
+        N = self.n * self.M
         if not L < self.n * self.Ts:                 # no response within the log (and no huge delay line)
-            return np.zeros(self.n), self.u0 + linear_filter(self.Nr, self.Ac, self.dr)[::self.M], 0
+            return np.zeros(N), linear_filter(self.Nr, self.Ac, self.dr), np.zeros(N)
         P = self.polynomials(A, B, C, D, L)
         DL = P["DL"]
         u_lin = delayed_filter(P["u_r"], DL, self.dr)
         lo, hi = self.lo - self.u0, self.hi - self.u0
         out = (u_lin < lo) | (u_lin > hi)
         if not out.any():
-            return delayed_filter(P["y_r"], DL, self.dr)[::self.M], self.u0 + u_lin[::self.M], 0
+            return delayed_filter(P["y_r"], DL, self.dr), u_lin, np.zeros(N)
         w = self._saturation(u_lin, P["u_w"], DL, lo, hi, int(np.argmax(out)))
         y = delayed_filter(P["y_r"], DL, self.dr) + delayed_filter(P["y_w"], DL, w)
         v = np.clip(u_lin + delayed_filter(P["u_w"], DL, w), lo, hi)
-        return y[::self.M], self.u0 + v[::self.M], int(np.count_nonzero(w[::self.M]))
+        return y, v, w
 
     def _saturation(self, u_lin, nw, DL, lo, hi, k) -> np.ndarray:
         """w = sat(u) - u, sample by sample from each first violation of the limits (module docstring)."""
@@ -278,11 +304,50 @@ class LoggedLoop:
             w[:] = np.inf
         return w
 
-    def sensitivity(self, A, B, C, D, L: float, x: np.ndarray) -> np.ndarray:
-        """S x on the log grid (the unsaturated loop): the measured output's response to a
-        measurement noise x held over each log sample."""
+    def sensitivity(self, A, B, C, D, L: float, x: np.ndarray, mask: np.ndarray | None = None,
+                    transpose: bool = False) -> np.ndarray:
+        """S x (or S^T x) on the log grid: the measured output's response to a measurement
+        noise x held over each log sample, S the loop's sensitivity linearised about a run
+        whose actuator sits at a limit on the simulation steps ``mask`` (module docstring;
+        None: the unsaturated loop)."""
         P = self.polynomials(A, B, C, D, L)
-        return delayed_filter(P["S"], P["DL"], np.repeat(x, self.M))[::self.M]
+        DL, M = P["DL"], self.M
+        x = np.asarray(x, float)
+        if not transpose:
+            nf = np.repeat(x, M)
+            out = delayed_filter(P["S"], DL, nf)
+            if mask is not None and mask.any():
+                dw = self._masked(delayed_filter(P["u_n"], DL, nf), P["u_w"], DL, mask)
+                out = out + delayed_filter(P["y_w"], DL, dw)
+            return out[::M]
+        # S^T = U^T S_m^T D^T: the samples put back on the grid, the reversed recursion, the hold summed
+        v = np.zeros(self.n * M)
+        v[::M] = x
+        v = v[::-1]
+        z = delayed_filter(P["S"], DL, v)
+        if mask is not None and mask.any():
+            dw = self._masked(delayed_filter(P["y_w"], DL, v), P["u_w"], DL, mask[::-1])
+            z = z + delayed_filter(P["u_n"], DL, dw)
+        return z[::-1].reshape(self.n, M).sum(axis=1)
+
+    @staticmethod
+    def _masked(g, nw, DL, mask) -> np.ndarray:
+        """dw with dw = -(g + nw/DL dw) on ``mask``, 0 elsewhere (nw without a lag-0 term):
+        sample by sample on each run of the mask, one filter pass before each run."""
+        n = g.size
+        dw, ut = np.zeros(n), np.zeros(n)
+        back = [(lag + 1, c) for lag, c in _pieces(DL[1:])]
+        fwd = [(lag + 1, c) for lag, c in _pieces(nw[1:])]
+        idx = np.flatnonzero(mask)
+        starts = idx[np.r_[True, np.diff(idx) > 1]]
+        ends = idx[np.r_[np.diff(idx) > 1, True]] + 1
+        for a, b in zip(starts, ends):
+            ut = delayed_filter(nw, DL, dw)            # dw is final before a; none after
+            for k in range(a, b):
+                val = float(_lagged(fwd, dw, k, k + 1)[0]) - float(_lagged(back, ut, k, k + 1)[0])
+                ut[k] = val
+                dw[k] = -(g[k] + val)
+        return dw
 
     def reproduce_u(self, y) -> np.ndarray:
         """The controller output the description gives from the logged r and y (limits and
