@@ -5,6 +5,9 @@
 1. ``auto``: select_structure on a 10,000-sample step log (sopdt, 5% noise), serial and with
    the default workers, alternating, best of ``--repeat`` (target: the whole command under
    5 s on two cores);
+   ``command``: the whole command on that log written as CSV, ``python -m pidtune identify
+   log.csv --model auto``, start-up, reading and the document included (when the CLI has
+   ``--model auto``; else ``--model sopdt``, the command's fixed cost around one fit);
 2. ``loop``: one simulation of the logged loop (1,800 samples, PI, sopdt) by the banded
    filters, against a Python loop over the samples of the same difference equations.
 """
@@ -39,6 +42,34 @@ def bench_auto(repeat: int) -> None:
             best[w] = min(best[w], time.perf_counter() - t0)
     print(f"auto, 10,000 samples: serial {best[1]:.2f} s, workers={sel.workers} {best[None]:.2f} s "
           f"(ratio {best[1] / best[None]:.2f}); chose {sel.structure}, {len(sel.rows)} candidates")
+
+
+def bench_command(repeat: int) -> None:
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    import numpy as np
+    t, u, y = _log()
+    root = Path(__file__).resolve().parents[1]
+    with tempfile.TemporaryDirectory() as tmp:
+        csv = Path(tmp) / "log.csv"
+        np.savetxt(csv, np.column_stack([t, u, y]), delimiter=",", header="t,u,y", comments="", fmt="%.10g")
+        out = Path(tmp) / "model.json"
+
+        def run(model):
+            t0 = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-m", "pidtune", "identify", str(csv), "--model", model,
+                                   "-o", str(out)], cwd=root, capture_output=True, text=True)
+            return time.perf_counter() - t0, proc
+        wall, proc = run("auto")
+        model = "auto"
+        if proc.returncode != 0:
+            model = "sopdt"
+            print(f"command: --model auto refused on this branch ({proc.stderr.strip()[:120]}); timing --model sopdt")
+        best = min([run(model)[0] for _ in range(repeat)] + ([wall] if model == "auto" else []))
+    print(f"command, 10,000 samples: pidtune identify log.csv --model {model}: {best:.2f} s (best of {repeat})")
 
 
 def bench_loop(repeat: int) -> None:
@@ -78,3 +109,4 @@ if __name__ == "__main__":
     a = ap.parse_args()
     bench_loop(a.repeat)
     bench_auto(a.repeat)
+    bench_command(a.repeat)

@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 import scipy.linalg
+import scipy.signal
 
 
 def plant_step_matrices(K, T1, T2, dt):
@@ -51,12 +52,7 @@ def simulate_pi_loop(t_log, r_log, plant, Kp, Ti, b=1.0, noise=0.0, seed=0, limi
     if coloured_tau:
         a = math.exp(-dt / coloured_tau)
         white = rng.standard_normal(n_log * per) * math.sqrt(1 - a * a)
-        nf = np.empty(n_log * per)
-        acc = 0.0
-        for i in range(nf.size):
-            acc = a * acc + white[i]
-            nf[i] = acc
-        n_fine = noise * nf
+        n_fine = noise * scipy.signal.lfilter([1.0], [1.0, -a], white)     # acc = a acc + white
     elif noise_samples is not None:
         n_fine = np.repeat(np.asarray(noise_samples, float), per)
     else:

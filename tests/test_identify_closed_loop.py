@@ -52,32 +52,45 @@ def test_output_error_within_2_stderr(seed):
     assert fit.to_section()["closed_loop"]["estimator"] == "output-error"
 
 
-@pytest.mark.slow
-def test_output_error_coverage_and_stderr_over_50_seeds():
+def assert_coverage_over_50_seeds(ctrl, what, **kw):
+    """Each estimate within 2 stderr of the truth in >= 90% of 50 seeds; spread/stderr within 1.3."""
     est, sd = [], []
     for seed in range(50):
-        y, u = log(seed)
-        f = fit_closed_loop(T, R, y, u, PI, "sopdt").fit
+        y, u = log(seed, **kw)
+        f = fit_closed_loop(T, R, y, u, ctrl, "sopdt").fit
         est.append([f.model.params[k] for k in PLANT])
         sd.append([f.stderr[k] for k in PLANT])
     est, sd = np.array(est), np.array(sd)
     truth = np.array(list(PLANT.values()))
     cover = np.mean(np.abs(est - truth) < 2 * sd, axis=0)
     ratio = est.std(axis=0, ddof=1) / sd.mean(axis=0)
-    print("\ncoverage (2 stderr)", dict(zip(PLANT, cover.round(3))), "spread/stderr", dict(zip(PLANT, ratio.round(3))))
+    print(f"\n{what}: coverage (2 stderr)", dict(zip(PLANT, cover.round(3))),
+          "spread/stderr", dict(zip(PLANT, ratio.round(3))))
     assert np.all(cover >= 0.9), cover
     assert np.all((ratio <= 1.3) & (ratio >= 1 / 1.3)), ratio
 
 
+@pytest.mark.slow
+def test_output_error_coverage_and_stderr_over_50_seeds():
+    assert_coverage_over_50_seeds(PI, "unsaturated")
+
+
 def test_direct_estimator_is_biased_by_coloured_noise():
-    """30% noise, low-pass (tau 5 s, a disturbance the controller feeds into u): the direct fit
-    of u -> y puts the delay more than 3 stderr off in every seed; the output error does not."""
+    """30% noise, a slow drift (low-pass, tau 30 s), which the controller feeds back into u: the
+    direct fit of u -> y, in the plant's own structure, tends to the inverse controller -1/C
+    (gain 0 at DC), so its gain comes out low by more than 3 of its stderr on average over
+    three seeds. The control: the same fit at 5% white noise is within 3 stderr (the bias is
+    the feedback's, not the structure's)."""
+    z = []
     for seed in range(3):
-        y, u = log(seed, noise=0.3, coloured_tau=5.0)
-        direct = fit_closed_loop(T, R, y, u, PI, "fopdt", estimator="direct")
-        zd = (direct.model.params["L"] - PLANT["L"]) / direct.fit.stderr["L"]
-        assert zd > 3, zd
+        y, u = log(seed, noise=0.3, coloured_tau=30.0)
+        direct = fit_closed_loop(T, R, y, u, PI, "sopdt", estimator="direct")
+        z.append((direct.model.params["K"] - PLANT["K"]) / direct.fit.stderr["K"])
         assert "biased" in " ".join(direct.to_section()["notes"])
+    assert np.mean(z) < -3, z
+    y, u = log(0)
+    white = fit_closed_loop(T, R, y, u, PI, "sopdt", estimator="direct").fit
+    assert abs(white.model.params["K"] - PLANT["K"]) < 3 * white.stderr["K"]
 
 
 LIMITS = (-0.1, 1.2)
@@ -126,20 +139,7 @@ def test_saturated_actuator_is_simulated(seed):
 
 @pytest.mark.slow
 def test_saturated_coverage_and_stderr_over_50_seeds():
-    est, sd = [], []
-    for seed in range(50):
-        y, u = log(seed, limits=LIMITS)
-        f = fit_closed_loop(T, R, y, u, SAT_PI, "sopdt").fit
-        est.append([f.model.params[k] for k in PLANT])
-        sd.append([f.stderr[k] for k in PLANT])
-    est, sd = np.array(est), np.array(sd)
-    truth = np.array(list(PLANT.values()))
-    cover = np.mean(np.abs(est - truth) < 2 * sd, axis=0)
-    ratio = est.std(axis=0, ddof=1) / sd.mean(axis=0)
-    print("\nsaturated: coverage (2 stderr)", dict(zip(PLANT, cover.round(3))),
-          "spread/stderr", dict(zip(PLANT, ratio.round(3))))
-    assert np.all(cover >= 0.9), cover
-    assert np.all((ratio <= 1.3) & (ratio >= 1 / 1.3)), ratio
+    assert_coverage_over_50_seeds(SAT_PI, "saturated", limits=LIMITS)
 
 
 def test_digital_controller_is_simulated_as_it_ran():

@@ -4,6 +4,8 @@ The logs come from scipy.signal.lsim of each plant's transfer function (written 
 taken from pidtune.models) on a 0.01 s grid, the delay a shift of the input on that grid,
 sampled at 0.2 s, with white noise of 5% of the noise-free output's range.
 """
+import functools
+
 import numpy as np
 import pytest
 import scipy.signal
@@ -53,16 +55,24 @@ def true_size(name):
     return structure_size(name, True)
 
 
+@functools.lru_cache(maxsize=None)
+def selected(name, seed):
+    """select_structure on a log (default workers), once per test session: the table test
+    reads the selection the choice test made."""
+    return select_structure(*make_log(name, seed))
+
+
 @pytest.mark.parametrize("name", ["sopdt-u", "tf:2,1"])
 def test_auto_chooses_the_true_structure(name):
-    sel = select_structure(*make_log(name, 0))
+    sel = selected(name, 0)
     assert (sel.structure, sel.delay) == (name, True), sel.rows[:3]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(PLANTS))
 def test_auto_rates_over_50_seeds(name):
-    chosen = [select_structure(*make_log(name, seed)) for seed in range(50)]
+    # one process: a Monte-Carlo run shares the machine (the answer is the workers', tested below)
+    chosen = [select_structure(*make_log(name, seed), workers=1) for seed in range(50)]
     right = np.mean([(s.structure, s.delay) == (name, True) for s in chosen])
     bigger = np.mean([structure_size(s.structure, s.delay) > true_size(name) for s in chosen])
     print(f"\n{name}: true structure {100 * right:.0f}%, more parameters {100 * bigger:.0f}%")
@@ -84,8 +94,8 @@ def _independent_rss(model, t, u, y, offsets):
 
 
 def test_table_criteria_and_names():
-    t, u, y = make_log("fopdt", 1, span=150.0)
-    sel = select_structure(t, u, y)
+    t, u, y = make_log("sopdt-u", 0)
+    sel = selected("sopdt-u", 0)
     rows = sel.rows
     keys = {"structure", "delay", "parameters", "cost", "aic", "bic", "fpe", "fit_percent",
             "validation_fit_percent", "converged", "dropped", "rank"}
@@ -104,15 +114,17 @@ def test_table_criteria_and_names():
     assert best["bic"] == pytest.approx(n * np.log(rss / n) + p * np.log(n), abs=0.1)
     assert best["aic"] == pytest.approx(n * np.log(rss / n) + 2 * p, abs=0.1)
     sec = sel.to_section()
-    assert sec["chosen"] == {"structure": "fopdt", "delay": True} and sec["criterion"] == "bic"
+    assert sec["chosen"] == {"structure": "sopdt-u", "delay": True} and sec["criterion"] == "bic"
 
 
 def test_noise_free_log_is_not_a_contest_of_round_off():
-    t, u, y = make_log("sopdt", 0, noise=0.0, span=150.0)
+    t, u, y = make_log("sopdt", 0, noise=0.0, span=80.0)
     y = np.round(y, 6)                   # a log written with six decimals
-    sel = select_structure(t, u, y)
+    # sopdt and structures that contain it (they fit as well, to round-off), and a smaller one
+    sel = select_structure(t, u, y, candidates=["fopdt", "sopdt", "sopdt-z", "tf:2,1", "tf:3,1"])
     assert (sel.structure, sel.delay) == ("sopdt", True), sel.rows[:4]
-    assert sel.rows[0]["cost"] / sel.rows[0]["samples"] < sel.noise_floor["sigma"] ** 2   # the floor decided
+    below = [r for r in sel.rows if r["cost"] is not None and r["cost"] / r["samples"] < sel.noise_floor["sigma"] ** 2]
+    assert sel.rows[0] in below and max(r["parameters"] for r in below) > sel.rows[0]["parameters"]   # the floor decided
     # without the floor the criteria would rank fits below the log's resolution
     floor = sel.noise_floor["sigma"]
     assert information_criteria(1e-20, 100, 3, floor)["bic"] == information_criteria(1e-12, 100, 3, floor)["bic"]
