@@ -15,9 +15,12 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
+from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))     # this checkout's pidtune, not the installed one
 
 
 def _log(n=10_000, Ts=0.05, seed=0):
@@ -46,9 +49,7 @@ def bench_auto(repeat: int) -> None:
 
 def bench_command(repeat: int) -> None:
     import subprocess
-    import sys
     import tempfile
-    from pathlib import Path
 
     import numpy as np
     t, u, y = _log()
