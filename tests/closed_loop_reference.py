@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 import scipy.linalg
+import scipy.signal
 
 
 def plant_step_matrices(K, T1, T2, dt):
@@ -33,11 +34,13 @@ def setpoint_sequence(t, levels, times):
 
 
 def simulate_pi_loop(t_log, r_log, plant, Kp, Ti, b=1.0, noise=0.0, seed=0, limits=None,
-                     Tt=None, digital_Ts=None, coloured_tau=None, u0=0.0, y0=0.0, dt=0.01):
+                     Tt=None, digital_Ts=None, coloured_tau=None, u0=0.0, y0=0.0, dt=0.01,
+                     noise_samples=None):
     """``(y_log, u_log)``: the measured output and the controller output at the log instants.
 
     plant: dict K, T1, T2, L (L a multiple of dt). The loop starts at rest at y0 = r_log[0],
-    the plant's input at u0 (the plant's rest: y = y0 + G (v - u0)).
+    the plant's input at u0 (the plant's rest: y = y0 + G (v - u0)). ``noise_samples``: the
+    sampled sensor's noise per log sample, given (instead of ``noise`` times a seeded draw).
     """
     K, T1, T2, L = plant["K"], plant["T1"], plant["T2"], plant["L"]
     Ts = float(t_log[1] - t_log[0])
@@ -49,12 +52,9 @@ def simulate_pi_loop(t_log, r_log, plant, Kp, Ti, b=1.0, noise=0.0, seed=0, limi
     if coloured_tau:
         a = math.exp(-dt / coloured_tau)
         white = rng.standard_normal(n_log * per) * math.sqrt(1 - a * a)
-        nf = np.empty(n_log * per)
-        acc = 0.0
-        for i in range(nf.size):
-            acc = a * acc + white[i]
-            nf[i] = acc
-        n_fine = noise * nf
+        n_fine = noise * scipy.signal.lfilter([1.0], [1.0, -a], white)     # acc = a acc + white
+    elif noise_samples is not None:
+        n_fine = np.repeat(np.asarray(noise_samples, float), per)
     else:
         n_fine = np.repeat(noise * rng.standard_normal(n_log), per)
     lo, hi = (-math.inf, math.inf) if limits is None else limits
