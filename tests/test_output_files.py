@@ -158,17 +158,31 @@ def test_ctrl_c_during_start_up_prints_aborted():
     assert proc.stderr == "pidtune: aborted\n"
 
 
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU seconds of a running process (Linux /proc), 0 when unreadable."""
+    try:
+        fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def test_ctrl_c_during_a_fit(tmp_path):
-    """A real SIGINT while a long irregular-sampling fit runs: one line, exit 130."""
+    """A real SIGINT while a long irregular-sampling fit runs (sopdt-z with its initial state,
+    about 14 s): one line, exit 130."""
     rng = np.random.default_rng(0)
     t = np.cumsum(rng.uniform(0.05, 0.15, 30000))
     u = (t > 10).astype(float)
     y = np.where(t > 11, 1 - np.exp(-(t - 11) / 50), 0.0) + rng.normal(0, 0.01, t.size)
     path = tmp_path / "long.csv"
     path.write_text("t,u,y\n" + "".join(f"{a:.6f},{b:g},{c:.6f}\n" for a, b, c in zip(t, u, y)))
-    proc = subprocess.Popen([sys.executable, "-m", "pidtune", "identify", path, "--model", "sopdt"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
-    time.sleep(3.0)
+    proc = subprocess.Popen([sys.executable, "-m", "pidtune", "identify", path, "--model", "sopdt-z",
+                             "--initial", "estimate"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    # wait for 2 s of the child's CPU time, not of the wall clock: on a loaded machine the
+    # interpreter may still be starting after 3 s, and a Ctrl-C there is Python's, not ours
+    deadline = time.monotonic() + 120
+    while proc.poll() is None and _cpu_seconds(proc.pid) < 2.0 and time.monotonic() < deadline:
+        time.sleep(0.05)
     if proc.poll() is not None:
         pytest.skip("the fit finished before the signal")
     proc.send_signal(signal.SIGINT)
