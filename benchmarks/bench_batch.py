@@ -23,9 +23,9 @@ run, not the seconds.
 
 Measured on the shared 2-core machine under load (load average 4-7): speed-up 1.24x, overhead
 -3.0 %: two workers cannot show a speed-up when other jobs hold the second core. Measured
-again once the machine was quiet (``--loops 300 --block 50``): library calls 45.2 s (6.64
-loops/s), batch 1 worker 42.3 s (7.09 loops/s), 2 workers 24.3 s (12.34 loops/s): speed-up
-1.74x (target 1.7x), overhead -6.3 % (target < 10 %).
+again once the machine was quiet, the defaults (1,000 loops): library calls 126.6 s (7.90
+loops/s), batch 1 worker 134.0 s (7.46 loops/s), 2 workers 74.5 s (13.41 loops/s): speed-up
+1.80x (target 1.7x), overhead +5.8 % (target < 10 %).
 """
 from __future__ import annotations
 
