@@ -239,3 +239,9 @@ def test_window_and_exclude_are_in_the_logs_time(tmp_path, capsys):
                           "--window", "empty")
     assert_one_line_error(run_in_process(capsys, "identify", path, "--exclude", "12"), "--exclude",
                           "T0:T1")
+    # an exclusion in other units than the log's (seconds from 0 where the log runs from 5000 s)
+    # leaves every sample in, and standard error says so in one warning naming the log's span
+    proc = run_in_process(capsys, "identify", path, "--exclude", "300:350", "--exclude-clipped")
+    assert proc.returncode == 0, proc.stderr
+    warned = [ln for ln in proc.stderr.splitlines() if "exclude 300:350" in ln]
+    assert len(warned) == 1 and "holds no sample" in warned[0] and "5000 to 5899" in warned[0]

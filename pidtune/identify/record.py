@@ -23,11 +23,13 @@ after); they must not decrease. Missing outputs (NaN) drop out of the cost and a
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import DataError, OptionError
+from ..experiment import PidtuneWarning
 from ..zoh import is_uniform
 
 __all__ = ["Record", "Prepared", "prepare"]
@@ -134,7 +136,12 @@ def prepare(rec: Record) -> Prepared:
         (a, b), = _intervals([rec.window], "window")
         weight[(t < a - origin) | (t > b - origin)] = 0.0
     for a, b in _intervals(rec.exclude, "exclude"):
-        weight[(t >= a - origin) & (t <= b - origin)] = 0.0
+        hit = (t >= a - origin) & (t <= b - origin)
+        if not hit.any():             # most often a time in other units than the log's
+            warnings.warn(f"{name}exclude {a:g}:{b:g} holds no sample of the log (its time runs from "
+                          f"{t[0] + origin:g} to {t[-1] + origin:g} s): give T0:T1 in the log's time",
+                          PidtuneWarning, stacklevel=2)
+        weight[hit] = 0.0
     if not np.count_nonzero(weight) >= 3:
         raise DataError(f"{name}fewer than 3 samples remain in the cost after the window, "
                         f"exclusions and missing outputs")
