@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from closed_loop_reference import setpoint_sequence, simulate_pi_loop
-from helpers import assert_one_line_error, run_in_process
+from helpers import DATA, assert_one_line_error, run_in_process
 
 PLANT = {"K": 1.5, "T1": 8.0, "T2": 3.0, "L": 2.0}
 KP, TI = 1.0, 8.0
@@ -282,3 +282,17 @@ def test_the_shipped_heater_loop_log(capsys):
     for k, v in {"K": 0.82, "T": 95.0, "L": 12.4}.items():
         assert abs(m["params"][k] - v) <= 3 * m["stderr"][k], (k, m["params"][k], m["stderr"][k])
     assert m["closed_loop"]["controller_check"]["passed"] and m["fit_percent"] > 95
+
+
+def test_a_p_description_of_a_pi_loop_is_refused_with_the_implied_integral(capsys):
+    """The shipped heater loop ran a PI (data/generate_closed_loop.py: SIMC, Kc = T/(2 K L),
+    Ki = Kc/T). Described as a P controller at the logged Kp it used to pass the check: the
+    tolerance came from the best P fit, which no P controller could beat. The integral term is
+    probed whatever the description says, so the log's own Kp and Ki are named."""
+    K, T, L = 0.82, 95.0, 12.4
+    kc = T / (K * 2 * L)
+    r = run_in_process(capsys, "identify", DATA / "heater_closed_loop.csv", "--kp", kc)
+    line = assert_one_line_error(r, "does not reproduce the logged u", "Ki = 0")
+    implied = dict(kv.split(" = ") for kv in line.split("implies ")[1].split(" where")[0].split(", "))
+    assert float(implied["Kp"]) == pytest.approx(kc, rel=0.02)
+    assert float(implied["Ki"]) == pytest.approx(kc / T, rel=0.05)

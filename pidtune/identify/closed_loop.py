@@ -117,9 +117,12 @@ def _implied(loop: LoggedLoop, y, u, ok: np.ndarray) -> dict:
     ctrl = loop.ctrl
     parts, names = [], []
     for key in ("Kp", "Ki", "Kd"):
-        g = getattr(ctrl, key)
+        # an integral term is probed even when the description has none: a P or PD description
+        # of a loop that ran a PI must not have its tolerance set by the best P fit
+        g = getattr(ctrl, key) or (1.0 if key == "Ki" else 0.0)
         if g:
-            alone = Controller(method="check", type=ctrl.type, Kp=g if key == "Kp" else 0.0,
+            alone = Controller(method="check", type=_with_integral(ctrl.type) if key == "Ki" else ctrl.type,
+                               Kp=g if key == "Kp" else 0.0,
                                Ki=g if key == "Ki" else 0.0, Kd=g if key == "Kd" else 0.0, Tf=ctrl.Tf,
                                b=ctrl.b, c=ctrl.c, discrete=ctrl.discrete, extra=ctrl.extra)
             part = LoggedLoop(np.arange(loop.n) * loop.Ts, loop.r0 + loop.dr[::loop.M], alone, 0.0)
@@ -129,7 +132,11 @@ def _implied(loop: LoggedLoop, y, u, ok: np.ndarray) -> dict:
         return {}
     X = np.column_stack(parts + [np.ones(loop.n)])[ok]
     coef = np.linalg.lstsq(X, u[ok], rcond=None)[0]
-    return {n: float(c * getattr(ctrl, n)) for n, c in zip(names, coef[:-1])}
+    return {n: float(c * (getattr(ctrl, n) or 1.0)) for n, c in zip(names, coef[:-1])}
+
+
+def _with_integral(kind: str) -> str:
+    return {"p": "pi", "pd": "pid"}.get(kind, kind)
 
 
 def check_controller(loop: LoggedLoop, y, u) -> dict:
@@ -157,7 +164,10 @@ def check_controller(loop: LoggedLoop, y, u) -> dict:
     rms = float(np.sqrt(np.mean(mism[ok] ** 2)))
     rms_fit = float(np.sqrt(np.mean(fitted[pre if pre.sum() >= 10 else ok] ** 2)))
     tol = max(CHECK_RATIO * rms_fit, CHECK_FLOOR * float(np.ptp(u)))
-    dev = max((abs(v / getattr(loop.ctrl, k) - 1.0) for k, v in implied.items()), default=0.0)
+    # gains the description does not have (an integral term) deviate without bound when the
+    # log needs them: their part of u is then more than the noise explains
+    dev = max((abs(v / getattr(loop.ctrl, k) - 1.0) if getattr(loop.ctrl, k) else
+               (0.0 if rms <= tol else math.inf) for k, v in implied.items()), default=0.0)
     return {"passed": bool(rms <= tol or dev <= CHECK_GAINS), "rms_mismatch": rms, "rms_fitted": rms_fit,
             "tolerance": tol, "implied": implied, "gain_deviation": float(dev), "samples": int(ok.sum())}
 
@@ -166,7 +176,8 @@ def _fitted_u(loop: LoggedLoop, y, u, implied: dict, ok) -> np.ndarray:
     ctrl = loop.ctrl
     if not implied:
         return np.full(u.size, float(np.mean(u)))
-    alt = Controller(method="check", type=ctrl.type, Kp=implied.get("Kp", 0.0), Ki=implied.get("Ki", 0.0),
+    alt = Controller(method="check", type=_with_integral(ctrl.type) if implied.get("Ki") else ctrl.type,
+                     Kp=implied.get("Kp", 0.0), Ki=implied.get("Ki", 0.0),
                      Kd=implied.get("Kd", 0.0), Tf=ctrl.Tf, b=ctrl.b, c=ctrl.c, discrete=ctrl.discrete,
                      extra=ctrl.extra)
     rep = LoggedLoop(np.arange(loop.n) * loop.Ts, loop.r0 + loop.dr[::loop.M], alt, 0.0).reproduce_u(y)
