@@ -16,9 +16,10 @@ run (alternating the two sides, best of ``--repeat``):
 3. ``irregular``: fopdt and sopdt fits of a 75,000-row log with jittered time stamps
    against the same log resampled to a uniform grid of as many rows (target: each <= 3x);
 4. ``big``: a 10,000,000-row regular log: a bare ``pandas.read_csv`` against
-   ``load_experiment`` and the whole ``pidtune identify``, with pyarrow (pandas' pyarrow
-   engine reads) and with it hidden (the C parser), time and peak memory (RSS) of each in its
-   own process (alternating, medians of ``--repeat``), and where the time goes inside
+   ``load_experiment`` and the whole ``pidtune identify``, with pyarrow installed (pandas
+   imports it) and with it hidden (the log is the C parser's from its path either way),
+   time and peak memory (RSS) of each in its own process (alternating, medians of
+   ``--repeat``), and where the time goes inside
    identify: loading, each fit stage, the number of passes over the record, the section
    (target: 3x the time, 1.6x the memory of the bare read, with and without pyarrow).
 
@@ -238,7 +239,7 @@ print(f'imports {t1 - t0:.2f} s, load_experiment {t2 - t1:.2f} s, fit {t3 - t2:.
 """
 
 
-#: ``python -c`` code running pidtune's command line with pyarrow hidden (the C parser reads).
+#: ``python -c`` code running pidtune's command line with pyarrow hidden (pandas does not import it).
 NO_PYARROW = "import sys; sys.modules['pyarrow'] = None; from pidtune.cli import main; main(sys.argv[1:])"
 
 

@@ -4,12 +4,14 @@
 
 * compressed logs (gzip, bzip2, xz, a zip archive of one file), recognised by their
   magic bytes, so ``-`` (standard input) works too; the SHA-256 of the provenance is
-  that of the bytes as given. A plain CSV file is streamed to the parser and hashed on
-  the way (its bytes are never held whole: a 1e7-row log is 200 MB); one of 8 MiB or more
-  is parsed by pandas' pyarrow engine when pyarrow is installed (its threads pay for
-  themselves there), for a comma, semicolon, tab or bar delimiter, a decimal point, UTF-8
-  and no units row, and kept when every column it gives is numeric; anything else (and
-  any file pyarrow refuses) is the C parser's, which names what is wrong;
+  that of the bytes as given. A plain CSV file over 64 KiB is parsed by pandas' C parser
+  from its path while a thread hashes the file (its bytes are never held whole: a 1e7-row
+  log is 200 MB), and its size and modification time are checked unchanged after the parse;
+  one with full-line comments (seen in the head, or by the hashing thread anywhere) is
+  streamed to the parser instead, the comments cut out and the bytes hashed on the way.
+  The C parser reading its own file is the fastest parser here: 0.6 s for a 1e7-row log,
+  where pandas' pyarrow engine took 0.5-1.1 s on two cores after 0.2 s of importing
+  pyarrow, and either parser through a Python stream 1.5 s (issue 25);
 * Parquet (``PAR1`` magic, ``.parquet``), through pandas with pyarrow (the optional
   extra ``pidtune[parquet]``);
 * the encoding: UTF-8 (with or without a byte-order mark), UTF-16 with a BOM (a file of
@@ -333,7 +335,7 @@ class _HashingStream:
     """A binary file read by pandas in chunks: each chunk is hashed, and full-line ``#``
     comments are cut out on the way (pandas' own ``comment=`` would also cut a ``#N/A``
     cell). A chunk without ``#`` passes through untouched (one memchr). A readable,
-    unseekable file to pyarrow too."""
+    unseekable file."""
 
     def __init__(self, fh):
         self.fh = fh
@@ -591,7 +593,8 @@ def _unit_cells(frame, d: Dialect) -> dict:
 
 
 def _streamed(pd, path: Path, head_bytes: bytes, sep, decimal, header, names) -> Frame:
-    """A plain CSV file: sniffed from its head, then streamed to pandas and hashed on the way."""
+    """A plain CSV file: sniffed from its head, then parsed from its path (:func:`_path_frame`),
+    or streamed to the parser when it has comment lines (:func:`_c_frame`)."""
     name = str(path)
     if b"\x00" in head_bytes:
         raise DataError(f"{name}: is a binary file, not a CSV log (NUL bytes at the start)")
@@ -603,11 +606,85 @@ def _streamed(pd, path: Path, head_bytes: bytes, sep, decimal, header, names) ->
     notes += d.notes
     # comment lines are cut out by the stream, so pandas counts lines without them
     skip = [] if d.units is None else [d.units - sum(1 for c in comments if c < d.units)]
-    frame, sha = _arrow_frame(pd, path, d, skip, encoding, header, names)
-    if frame is None:
-        frame, sha, encoding = _c_frame(pd, path, d, skip, encoding, header, names, notes)
+    read = None if comments else _path_frame(pd, path, d, skip, encoding, header, names, notes)
+    frame, sha, encoding = read or _c_frame(pd, path, d, skip, encoding, header, names, notes)
     lines = Lines(None, encoding, frozenset(d.skipped), header, lambda: _read_bytes(path))
     return Frame(frame, name, sha, lines, notes, _unit_cells(frame, d))
+
+
+class _FileHash:
+    """The SHA-256 of a file computed on a thread, and whether a line of it starts with ``#``
+    (a full-line comment, which the C parser reading the path would take for data)."""
+
+    def __init__(self, path: Path):
+        import threading
+
+        self.path, self.digest, self.comment, self.error = path, "", False, None
+        self.thread = threading.Thread(target=self._run, name="pidtune-hash", daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        sha, line_start = hashlib.sha256(), True
+        try:
+            with open(self.path, "rb") as fh:
+                while chunk := fh.read(1 << 22):
+                    sha.update(chunk)          # hashlib lets go of the GIL for long buffers
+                    if not self.comment and (line_start and chunk.startswith(b"#") or b"\n#" in chunk):
+                        self.comment = True
+                    line_start = chunk.endswith(b"\n")
+        except OSError as exc:
+            self.error = exc
+        self.digest = sha.hexdigest()
+
+    def result(self) -> str:
+        self.thread.join()
+        if self.error is not None:
+            raise InputError(f"{self.path}: cannot be read ({self.error.strerror})") from self.error
+        return self.digest
+
+
+def _path_frame(pd, path: Path, d: Dialect, skip, encoding: str, header: bool, names, notes: list):
+    """``(frame, sha256, encoding)`` of a plain CSV file parsed by the C parser from its path
+    while :class:`_FileHash` hashes it; None when a line of it is a comment (the caller streams
+    it). A file whose size or modification time changed during the read is refused: the hash
+    would not be that of the bytes parsed."""
+    try:
+        before = path.stat()
+    except OSError as exc:
+        raise InputError(f"{path}: cannot be read ({exc.strerror})") from exc
+    hashing = _FileHash(path)
+    frame, used, failure = None, encoding, None
+    # a comment line parsed as data warns of mixed types: kept until the hash says whether
+    # the file has one (then the stream reads it and the warning is not the user's)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            for e in dict.fromkeys((encoding, "cp1252", "latin-1")):
+                frame = _parse(pd, str(path), str(path), d, skip, e, header, names)
+                if frame is not None:
+                    used = e
+                    break
+        except DataError as exc:            # a comment line may be what the parser refused
+            failure = exc
+        except OSError as exc:
+            failure = InputError(f"{path}: cannot be read ({exc.strerror})")
+    sha = hashing.result()
+    if hashing.comment:
+        return None
+    for w in caught:
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    if failure is not None:
+        raise failure
+    if used != encoding:
+        notes.append(f"read as {used} (the file is not UTF-8)")
+    try:
+        after = path.stat()
+    except OSError:                     # removed or renamed meanwhile
+        after = None
+    if after is None or (after.st_size, after.st_mtime_ns) != (before.st_size, before.st_mtime_ns):
+        raise InputError(f"{path}: changed while it was read (size or modification time): read it again "
+                         f"once the program writing it has finished")
+    return frame, sha, used
 
 
 def _c_frame(pd, path: Path, d: Dialect, skip, encoding: str, header: bool, names, notes: list) -> tuple:
@@ -629,42 +706,6 @@ def _c_frame(pd, path: Path, d: Dialect, skip, encoding: str, header: bool, name
                 notes.append(f"read as {e} (the file is not UTF-8)")
             return frame, sha, e
     return frame, sha, encoding
-
-
-#: Plain CSV logs at least this long are parsed by pyarrow when it is installed.
-_ARROW_BYTES = 1 << 23
-
-
-def _arrow_frame(pd, path: Path, d: Dialect, skip, encoding: str, header: bool, names) -> tuple:
-    """``(frame, sha256)`` of a plain CSV file by pandas' pyarrow engine, hashed on the way (the
-    same bytes the parser reads), or ``(None, "")`` when pyarrow is not installed, the file is
-    short or of a dialect the module docstring leaves to the C parser, pyarrow refuses it, or a
-    column comes out other than numbers (times as ISO instants, a cell of text)."""
-    if (d.sep not in _CANDIDATES or d.decimal != "." or d.spaced or skip
-            or encoding not in ("utf-8", "utf-8-sig") or path.stat().st_size < _ARROW_BYTES):
-        return None, ""
-    try:
-        import pyarrow
-    except ImportError:
-        return None, ""
-    try:
-        with open(path, "rb") as fh:
-            stream = _HashingStream(fh)
-            frame = pd.read_csv(stream, sep=d.sep, engine="pyarrow", encoding=encoding,
-                                header=0 if header else None, names=names)
-            sha = stream.finish()
-    except OSError as exc:
-        raise InputError(f"{path}: cannot be read ({exc.strerror})") from exc
-    except (pyarrow.ArrowException, ValueError, TypeError):   # the C parser says what is wrong
-        return None, ""
-    # pyarrow's allocator keeps what the parser freed (as much again as the frame) for reuse:
-    # handed back now, so the fit's arrays do not come on top of it
-    pyarrow.default_memory_pool().release_unused()
-    if not all(pd.api.types.is_float_dtype(t) or pd.api.types.is_integer_dtype(t) for t in frame.dtypes):
-        return None, ""
-    if not header and names is None:
-        frame.columns = [str(k + 1) for k in range(frame.shape[1])]
-    return frame, sha
 
 
 def _parse(pd, data, name, d: Dialect, skiprows, encoding, header: bool, names):

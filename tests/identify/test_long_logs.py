@@ -1,9 +1,10 @@
-"""Long logs near the read (issue 25): pandas' pyarrow engine parses them, hashed on the way, and
-the fit's polish keeps only J^T J and J^T r.
+"""Long logs near the read (issue 25): the C parser reads a long log from its path while a thread
+hashes it, and the fit's polish keeps only J^T J and J^T r.
 
-* a plain CSV log of 8 MiB or more is read by pyarrow when it is installed and by the C
-  parser when it is not: the same arrays to the bit, and the SHA-256 of the file's bytes;
-  a log pyarrow refuses (a cell of text) ends in the C parser's one-line error;
+* a plain CSV log is parsed from its path, with pyarrow installed or not: the same arrays to
+  the bit as the stream that cuts comment lines out gives, and the SHA-256 of the file's bytes;
+  a comment line far past the head sends it to that stream; a file that changes while it is
+  read is refused; a cell of text far down is one error line naming it, with or without pyarrow;
 * the Gram matrix and gradient of :meth:`Problem.gram`, a block of rows at a time, equal those
   of the dense forward-difference Jacobian of :func:`numerical_jacobian` (independent code:
   whole-record simulations, column by column), for several structures, an estimated
@@ -51,7 +52,7 @@ def _exact_log(n: int, Ts: float, model: Model, seed: int = 0, noise: float = 0.
 
 @pytest.fixture(scope="module")
 def long_csv(tmp_path_factory):
-    """A 12 MB plain CSV log (350,000 rows), over the size pyarrow reads."""
+    """A 12 MB plain CSV log (350,000 rows)."""
     path = tmp_path_factory.mktemp("long") / "long.csv"
     t, u, y = _exact_log(350_000, 0.01, Model("fopdt", {"K": 2.0, "T": 5.0, "L": 1.0}))
     rows = "\n".join(f"{a:.10g},{b:.10g},{c:.12g}" for a, b, c in zip(t, u, y))
@@ -66,7 +67,7 @@ _LOAD = ("import json, sys\n"
          "e = load_experiment(sys.argv[1])\n"
          "import numpy as np\n"
          "np.save(sys.argv[2], np.column_stack([e.t, e.u, e.y]))\n"
-         "print(json.dumps({{'sha': e.sha256, 'arrow': 'pyarrow.csv' in sys.modules}}))")
+         "print(json.dumps({{'sha': e.sha256}}))")
 
 
 def _load_in_process(path, out, hide: bool) -> dict:
@@ -78,13 +79,54 @@ def _load_in_process(path, out, hide: bool) -> dict:
     return json.loads(proc.stdout)
 
 
-def test_pyarrow_and_the_c_parser_read_a_long_log_alike(long_csv, tmp_path):
-    pytest.importorskip("pyarrow")
-    arrow = _load_in_process(long_csv, tmp_path / "arrow.npy", hide=False)
+def test_a_long_log_reads_alike_with_or_without_pyarrow(long_csv, tmp_path):
+    with_arrow = _load_in_process(long_csv, tmp_path / "arrow.npy", hide=False)
     plain = _load_in_process(long_csv, tmp_path / "plain.npy", hide=True)
-    assert arrow["arrow"] and not plain["arrow"]
     assert np.array_equal(np.load(tmp_path / "arrow.npy"), np.load(tmp_path / "plain.npy"))
-    assert arrow["sha"] == plain["sha"] == hashlib.sha256(long_csv.read_bytes()).hexdigest()
+    assert with_arrow["sha"] == plain["sha"] == hashlib.sha256(long_csv.read_bytes()).hexdigest()
+
+
+def test_a_long_log_is_parsed_from_its_path_unless_a_line_is_a_comment(long_csv, tmp_path, monkeypatch):
+    from pidtune.io import logfile
+
+    streamed = []
+    real = logfile._c_frame
+
+    def stream(*args, **kwargs):
+        streamed.append(args[1])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(logfile, "_c_frame", stream)
+    direct = load_experiment(str(long_csv))
+    assert streamed == []                              # parsed from the path
+    text = long_csv.read_text().splitlines(keepends=True)
+    text.insert(300_000, "# operator note far past the head\n")
+    commented = tmp_path / "commented.csv"
+    commented.write_text("".join(text))
+    cut = load_experiment(str(commented))
+    assert streamed == [commented]                     # the hashing thread saw the comment
+    for a, b in ((direct.t, cut.t), (direct.u, cut.u), (direct.y, cut.y)):
+        assert np.array_equal(a, b)
+    assert direct.sha256 == hashlib.sha256(long_csv.read_bytes()).hexdigest()
+    assert cut.sha256 == hashlib.sha256(commented.read_bytes()).hexdigest()
+
+
+def test_a_log_that_changes_while_it_is_read_is_refused(long_csv, tmp_path, monkeypatch):
+    from pidtune.errors import InputError
+    from pidtune.io import logfile
+
+    growing = tmp_path / "growing.csv"
+    growing.write_bytes(long_csv.read_bytes())
+    start = logfile._FileHash.__init__
+
+    def append_then_hash(self, path):
+        with open(path, "a") as fh:                     # a logger still writing the file
+            fh.write("3500.01,0.5,5.0\n")
+        start(self, path)
+
+    monkeypatch.setattr(logfile._FileHash, "__init__", append_then_hash)
+    with pytest.raises(InputError, match="changed while it was read"):
+        logfile.read_frame(str(growing))
 
 
 _IDENTIFY = "import sys\n{hide}from pidtune.cli import main\nmain(sys.argv[1:])"
@@ -101,8 +143,7 @@ def _identify_error(path, hide: bool) -> str:
     return errors[0]
 
 
-def test_a_long_log_pyarrow_refuses_is_the_c_parsers(long_csv, tmp_path):
-    pytest.importorskip("pyarrow")
+def test_a_cell_of_text_far_down_a_long_log_is_one_line_with_or_without_pyarrow(long_csv, tmp_path):
     lines = long_csv.read_text().splitlines()
     lines[200_000] = lines[200_000].replace(",", ",n/a?,", 1).rsplit(",", 1)[0]
     bad = tmp_path / "bad.csv"
