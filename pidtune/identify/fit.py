@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import replace
+from functools import lru_cache
 from typing import Callable
 
 import numpy as np
@@ -125,12 +126,24 @@ def interpolated_rows(coarse: Problem, res, fine: Problem):
         k = _subsampling(pf, pc)
         if k is None:
             return np.interp(pf.t[k0:k1], pc.t, col)
-        idx = np.arange(k0, k1)
-        c = np.minimum(idx // k, pc.n - 2)
-        out = ((col[c + 1] - col[c]) / k) * (idx - c * k).astype(float) + col[c]
-        out[idx >= (pc.n - 1) * k] = col[-1]       # flat after the last coarse sample, as interp
-        return out
+        # the coarse intervals over rows k0..k1, each k fine rows: slope times offset plus
+        # left value, by broadcasting (the arithmetic of _interp_into, block by block)
+        c0, c1 = k0 // k, min(-(-k1 // k), pc.n - 1)
+        out = np.empty((c1 - c0 + 1) * k)
+        grid = out[:(c1 - c0) * k].reshape(c1 - c0, k)
+        np.multiply(((col[c0 + 1:c1 + 1] - col[c0:c1]) / k)[:, None], offsets(k)[None, :], out=grid)
+        grid += col[c0:c1, None]
+        out[(c1 - c0) * k:] = col[-1]              # flat after the last coarse sample, as interp
+        return out[k0 - c0 * k:k1 - c0 * k]
     return rows
+
+
+@lru_cache(maxsize=8)
+def offsets(k: int) -> np.ndarray:
+    """0, 1, ..., k - 1 as floats: a fine row's offset within its coarse interval."""
+    out = np.arange(k, dtype=float)
+    out.flags.writeable = False
+    return out
 
 
 def _subsampling(pf: Prepared, pc: Prepared) -> int | None:
@@ -151,7 +164,7 @@ def _interp_into(out: np.ndarray, pf: Prepared, pc: Prepared, col: np.ndarray) -
         return
     full = pc.n - 1                                 # blocks of k samples with a right neighbour
     block = out[:full * k].reshape(full, k)
-    np.multiply(((col[1:] - col[:-1]) / k)[:, None], np.arange(k, dtype=float)[None, :], out=block)
+    np.multiply(((col[1:] - col[:-1]) / k)[:, None], offsets(k)[None, :], out=block)
     block += col[:-1, None]
     out[full * k:] = col[-1]                     # flat after the last coarse sample, as interp
 

@@ -251,12 +251,17 @@ def uniform_grid(t: np.ndarray, precision: float) -> np.ndarray | None:
     if precision <= 0.0 or t.size < 3:
         return None
     dt = np.diff(t)
-    med = float(np.median(dt))
+    lo, hi = float(dt.min()), float(dt.max())
+    if lo > 0.0 and hi - lo <= _UNIFORM_RTOL * lo:
+        return None             # uniform already: every |dt - median| <= hi - lo (no median needed)
+    # the largest deviation from the median is max(hi - med, med - lo), whatever the order
+    # of dt, so the median may reorder it in place
+    med = float(np.median(dt, overwrite_input=True))
     if med <= 0.0 or precision > _GRID_PRECISION * med:
         return None
-    dev = np.abs(dt - med)
     strict = _UNIFORM_RTOL * med
-    if float(dev.max()) <= strict or float(dev.max()) > strict + precision:
+    dev = max(hi - med, med - lo)
+    if dev <= strict or dev > strict + precision:
         return None
     return t[0] + (t[-1] - t[0]) * (np.arange(t.size, dtype=float) / (t.size - 1))
 
