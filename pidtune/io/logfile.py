@@ -572,12 +572,10 @@ def _in_memory(pd, given, name, path, sep, decimal, header, names) -> Frame:
     d = dialect(head, name, comment_lines(data), sep, decimal, header, names)
     notes += d.notes
     frame = None
-    for k, e in enumerate((enc, "cp1252", "latin-1")):
-        if k and e == enc:
-            continue
+    for e in _encodings(enc):
         frame = _parse(pd, io.BytesIO(data), name, d, sorted(d.skipped), e, header, names)
         if frame is not None:
-            if k:                       # not UTF-8 after the first 64 KiB: cp1252, then latin-1
+            if e != enc:                # not UTF-8 after the first 64 KiB: cp1252, then latin-1
                 notes.append(f"read as {e} (the file is not UTF-8)")
             enc = e
             break
@@ -659,7 +657,7 @@ def _path_frame(pd, path: Path, d: Dialect, skip, encoding: str, header: bool, n
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            for e in dict.fromkeys((encoding, "cp1252", "latin-1")):
+            for e in _encodings(encoding):
                 frame = _parse(pd, str(path), str(path), d, skip, e, header, names)
                 if frame is not None:
                     used = e
@@ -691,9 +689,7 @@ def _c_frame(pd, path: Path, d: Dialect, skip, encoding: str, header: bool, name
     """``(frame, sha256, encoding)`` of a plain CSV file by the C parser, streamed and hashed:
     in ``encoding``, then cp1252 and latin-1 when it does not decode (named in ``notes``)."""
     frame, sha = None, ""
-    for k, e in enumerate((encoding, "cp1252", "latin-1")):
-        if k and e == encoding:
-            continue
+    for e in _encodings(encoding):
         try:
             with open(path, "rb") as fh:
                 stream = _HashingStream(fh)
@@ -702,10 +698,16 @@ def _c_frame(pd, path: Path, d: Dialect, skip, encoding: str, header: bool, name
         except OSError as exc:
             raise InputError(f"{path}: cannot be read ({exc.strerror})") from exc
         if frame is not None:
-            if k:
+            if e != encoding:
                 notes.append(f"read as {e} (the file is not UTF-8)")
             return frame, sha, e
     return frame, sha, encoding
+
+
+def _encodings(first: str) -> tuple[str, ...]:
+    """``first``, then cp1252 and latin-1, each once: the encodings a CSV is parsed in until one
+    decodes it (a ``°C`` written by Excel on Windows is cp1252)."""
+    return tuple(dict.fromkeys((first, "cp1252", "latin-1")))
 
 
 def _parse(pd, data, name, d: Dialect, skiprows, encoding, header: bool, names):
